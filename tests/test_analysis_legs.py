@@ -1,0 +1,51 @@
+"""Leg labels the tracker swapped where the legs meet are exchanged back; correct labels are kept."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("scipy")
+
+from analysis.events import leg_signal  # noqa: E402
+from analysis.gait import analyse_table  # noqa: E402
+from analysis.scene_truth import truth_table  # noqa: E402
+from tracker.scene import SceneParams, render_scene  # noqa: E402
+
+LEG_COLUMNS = [("x7", "x8"), ("y7", "y8"), ("x9", "x10"), ("y9", "y10"), ("alpha6", "alpha7"),
+               ("alpha8", "alpha9"), ("hip_flex_a", "hip_flex_b"), ("knee_flex_a", "knee_flex_b")]
+
+
+@pytest.fixture(scope="module", params=[(1, "treadmill"), (-1, "overground")])
+def scene(request):
+    d, mode = request.param
+    return render_scene(SceneParams(width=384, n_frames=120, direction=d, mode=mode, cadence=110.0))
+
+
+def swapped_after(table: dict, k: int) -> dict:
+    """The table with legs a and b exchanged from row k on, as a tracker's swap does."""
+    out = {c: v.copy() for c, v in table.items()}
+    for a, b in LEG_COLUMNS:
+        out[a][k:], out[b][k:] = table[b][k:], table[a][k:]
+    return out
+
+
+def test_true_legs_are_never_relabelled(scene):
+    ga = analyse_table(truth_table(scene), {"fps": 30.0})
+    assert not [m for m in ga.messages if "leg labels" in m]
+
+
+def test_a_swap_where_the_legs_meet_is_undone(scene):
+    table = truth_table(scene)
+    d = scene.params.direction
+    gap = np.abs(leg_signal(scene.nodes, "a", d) - leg_signal(scene.nodes, "b", d))
+    meet = [i for i in range(40, 80) if gap[i] <= gap[i - 1] and gap[i] <= gap[i + 1]][0]
+    ref = analyse_table(table, {"fps": 30.0})
+    ga = analyse_table(swapped_after(table, meet + 1), {"fps": 30.0})
+    assert [m for m in ga.messages if "leg labels exchanged" in m] == [
+        f"leg labels exchanged where the tracker swapped the legs: from frame {meet + 1} "
+        "(the recording's legs a/b are relabelled)"]
+    assert [(e.leg, e.kind, e.frame) for e in ga.events] == [(e.leg, e.kind, e.frame) for e in ref.events]
+    np.testing.assert_allclose(ga.nodes, ref.nodes, atol=1e-4)
+    np.testing.assert_allclose(ga.raw_angles["knee_flex_a"], ref.raw_angles["knee_flex_a"], atol=1e-4)
+    assert ga.parameter("cadence").value == pytest.approx(ref.parameter("cadence").value, rel=1e-6)
