@@ -11,8 +11,9 @@ Conventions (angles, node numbering and signs as in tracker/figure.py):
   in counter-phase with the leg on its own side.
 * Gait phase ``phase_a`` ∈ [0, 1) of leg a: 0 at the heel strike of the embedded motion
   (tracker/gait_motion.py, fitted to real gait); the cadence sets the stride period 120 / cadence s.
-* A foot is on the ground (``contact_a`` / ``contact_b``) when its heel or toe is within ``CONTACT_TOL_PX``
-  (half a pixel) of the ground line. Events are physical, from the rendered feet sampled 20× finer than
+* A foot is on the ground (``contact_a`` / ``contact_b``) when its heel or toe is within ``CONTACT_TOL``
+  body heights of the ground line (6 mm of a 1.75 m walker, about what heel pad and shoe compress under
+  load; half a pixel at the default size), so events do not depend on the resolution. Events are physical, from the rendered feet sampled 20× finer than
   the frames: toe off = the foot's last point, the toe, leaves the ground; heel strike = the heel reaches
   the ground after the foot was in the air. ``time_s`` is the exact event time, ``frame`` the first frame
   at or after it.
@@ -39,7 +40,7 @@ import numpy as np
 
 from tracker import figure, gait_motion
 
-CONTACT_TOL_PX = 0.5
+CONTACT_TOL = 0.0034  # × body height
 SHIFT = 4  # cv2 sub-pixel bits
 EVENT_OVERSAMPLING = 20
 CONVENTIONS = (
@@ -277,23 +278,24 @@ def gait_events(params: SceneParams) -> tuple[list[tuple[str, str, int, float]],
     for leg in "ab":
         heel = params.ground_y - pts[f"foot_{leg}"][:, 0, 1]
         toe = params.ground_y - pts[f"toes_{leg}"][:, :2, 1].max(-1)
-        for kind, i, height in foot_events(heel, toe):
-            ti = t[i] + step * (height[i] - CONTACT_TOL_PX) / (height[i] - height[i + 1])
+        tol = CONTACT_TOL * params.body_px
+        for kind, i, height in foot_events(heel, toe, tol):
+            ti = t[i] + step * (height[i] - tol) / (height[i] - height[i + 1])
             events.append((leg, kind, int(math.ceil(ti * params.fps - 1e-9)), float(ti)))
-        contact.append(np.minimum(heel, toe)[::EVENT_OVERSAMPLING] <= CONTACT_TOL_PX)
+        contact.append(np.minimum(heel, toe)[::EVENT_OVERSAMPLING] <= tol)
     events.sort(key=lambda e: (e[3], e[0]))
     return events, np.stack(contact, axis=-1)
 
 
-def foot_events(heel: np.ndarray, toe: np.ndarray) -> list[tuple[str, int, np.ndarray]]:
-    """(kind, sample i before the crossing, the height that crosses) of one foot's events.
+def foot_events(heel: np.ndarray, toe: np.ndarray, tol: float) -> list[tuple[str, int, np.ndarray]]:
+    """(kind, sample i before the crossing, the height that crosses tol) of one foot's events.
 
     Toe off: the whole foot leaves the ground (the toe last). Heel strike: the first heel contact after
     the foot was in the air; a heel rising and settling again during stance is no event.
     """
     out = []
-    on_ground = np.minimum(heel, toe) <= CONTACT_TOL_PX
-    heel_down = heel <= CONTACT_TOL_PX
+    on_ground = np.minimum(heel, toe) <= tol
+    heel_down = heel <= tol
     airborne = not on_ground[0]
     for i in range(len(heel) - 1):
         if on_ground[i] and not on_ground[i + 1]:
