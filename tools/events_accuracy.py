@@ -14,8 +14,8 @@ Tracked leg labels are arbitrary (a silhouette does not say which leg is nearer)
 matches the truth better is used, as tracker.evaluation does.
 --bench N only times analyse_table on an N-frame walk's exact trajectories (no tracking).
 --contact-tol H re-defines the scene's physical events with another ground-contact tolerance (body
-heights): the rendered feet approach and leave the floor within a pixel for several frames, so those event times
-move by frames with it (a measure of how sharp the physical truth is).
+heights): the rendered feet approach and leave the floor within a pixel for several frames, so those
+event times move by frames with it (a measure of how sharp the physical truth is).
 """
 
 from __future__ import annotations
