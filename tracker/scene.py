@@ -14,9 +14,9 @@ Conventions (angles, node numbering and signs as in tracker/figure.py):
 * A foot is on the ground (``contact_a`` / ``contact_b``) when its heel or toe is within ``CONTACT_TOL``
   body heights of the ground line (6 mm of a 1.75 m walker, about what heel pad and shoe compress under
   load; half a pixel at the default size), so events do not depend on the resolution. Events are
-  physical, from the rendered feet sampled 20× finer than the frames: toe off = the foot's last point, the toe, leaves the ground; heel strike = the heel reaches
-  the ground after the foot was in the air. ``time_s`` is the exact event time, ``frame`` the first frame
-  at or after it.
+  physical, from the rendered feet sampled 20× finer than the frames: toe off = the foot's last point,
+  the toe, leaves the ground; heel strike = the heel reaches the ground after the foot was in the air.
+  ``time_s`` is the exact event time, ``frame`` the first frame at or after it.
 * ``legs_overlap`` = 1 when the two legs' full silhouettes (thigh, shank, foot; occlusion ignored)
   share pixels farther than 0.6 thigh lengths from the hip (nearer, the thighs always overlap).
 * Masks are the exact body pixels (camouflage holes included; shadow and distractors excluded).
