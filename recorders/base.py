@@ -91,4 +91,19 @@ def floats(a: np.ndarray | None) -> list[float | None] | None:
     """A float array as a JSON list (NaN → null), None stays None."""
     if a is None:
         return None
-    return [None if not np.isfinite(v) else float(v) for v in np.asarray(a, dtype=float).ravel()]
+    a = np.asarray(a, dtype=float).ravel()
+    values = a.tolist()
+    for k in np.flatnonzero(~np.isfinite(a)).tolist():
+        values[k] = None
+    return values
+
+
+def number(v: float) -> float | None:
+    """One float for JSON (NaN / inf → null)."""
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def fast_dumps(payload: dict[str, Any]) -> bytes:
+    """Compact JSON bytes of a payload that is already plain (str/int/float/None/list/dict, finite)."""
+    return json.dumps(payload, separators=(",", ":"), allow_nan=False).encode()

@@ -23,6 +23,7 @@ from tracker.errors import InputError
 from . import names
 from .readers import build_table, parse_meta, recovered
 
+RAW_ENCODINGS = {"mono8": (np.uint8, 1), "bgr8": (np.uint8, 3), "32FC1": (np.dtype("<f4"), 1)}
 TABLE_TOPICS = (names.FIGURE, names.STATUS, names.ENERGY) + tuple(f"/angles/{n}" for n in names.ANGLE_NAMES)
 
 
@@ -32,6 +33,7 @@ class Scan:
     def __init__(self, path: Path, topics: tuple[str, ...]) -> None:
         self.path, self.topics = path, topics
         self.meta: dict[str, Any] = {}
+        self.schemas: dict[int, str] = {}  # channel id → schema name of the messages yielded
         self.complete = True
         self.problem = ""
 
@@ -48,7 +50,8 @@ class Scan:
                 self.meta = next((parse_meta(m.metadata) for m in reader.iter_metadata()
                                   if m.name == "stickgait"), {})
                 wanted = list(self.topics)
-                for _, channel, message in reader.iter_messages(topics=wanted, log_time_order=False):
+                for schema, channel, message in reader.iter_messages(topics=wanted, log_time_order=False):
+                    self.schemas[channel.id] = schema.name if schema is not None else ""
                     yield channel.topic, message
                 return
         self.complete = False
@@ -69,12 +72,13 @@ class Scan:
                                                                       log_time_order=False)
             while True:
                 try:
-                    _, channel, message = next(it)
+                    schema, channel, message = next(it)
                 except StopIteration:
                     return
                 except Exception as e:  # noqa: BLE001 - the damaged tail: keep what was read
                     self.problem += f"; stopped at {type(e).__name__}"
                     return
+                self.schemas[channel.id] = schema.name if schema is not None else ""
                 yield channel.topic, message
 
 
@@ -116,27 +120,31 @@ def nan_list(values: list) -> list[float]:
 
 def read_mcap_field(path: Path, topic: str, frame: int) -> np.ndarray:
     """One image / field / DP table of frame `frame`, decoded from its topic only."""
-    for t, message in Scan(path, (topic,)).messages():
+    scan = Scan(path, (topic,))
+    for t, message in scan.messages():
         if t.startswith("/dp/"):
             payload = json.loads(message.data)
             if payload["frame"] == frame:
                 return np.array(payload["table"], dtype=float).reshape(payload["table_shape"])
         elif message.sequence == frame:
-            return decode_image(t, message.data)
+            return decode_image(t, message.data, scan.schemas.get(message.channel_id, ""))
     raise InputError(path, f"no {topic} at frame {frame}")
 
 
-def decode_image(topic: str, data: bytes) -> np.ndarray:
-    """The array of a CompressedImage (BGR / gray uint8) or RawImage (mono8 → bool for masks, 32FC1)."""
-    if topic == names.FRAME:
+def decode_image(topic: str, data: bytes, schema: str = "foxglove.RawImage") -> np.ndarray:
+    """The array of a CompressedImage (BGR / gray uint8) or RawImage (bgr8, mono8 → bool for masks, 32FC1)."""
+    if schema == "foxglove.CompressedImage":
         encoded = np.frombuffer(CompressedImage.FromString(data).data, np.uint8)
         image = cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED)
         if image is None:
             raise ValueError("undecodable compressed image")
         return image
     raw = RawImage.FromString(data)
-    dtype = {"mono8": np.uint8, "32FC1": np.dtype("<f4")}[raw.encoding]
-    itemsize = np.dtype(dtype).itemsize
-    rows = np.frombuffer(raw.data, np.uint8).reshape(raw.height, raw.step)[:, :raw.width * itemsize]
-    image = np.ascontiguousarray(rows).view(dtype).reshape(raw.height, raw.width)
-    return image > 0 if topic in names.MASKS else image.astype(np.float32)
+    dtype, channels = RAW_ENCODINGS[raw.encoding]
+    row_bytes = raw.width * np.dtype(dtype).itemsize * channels
+    rows = np.frombuffer(raw.data, np.uint8).reshape(raw.height, raw.step)[:, :row_bytes]
+    image = np.ascontiguousarray(rows).view(dtype).reshape(raw.height, raw.width, channels)
+    image = image[:, :, 0] if channels == 1 else image
+    if topic in names.MASKS:
+        return image > 0
+    return image if topic == names.FRAME else image.astype(np.float32)

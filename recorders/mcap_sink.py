@@ -1,8 +1,8 @@
 """MCAP recorder: the archive of a run, Foxglove-readable, at full precision.
 
-Images use Foxglove's well-known protobuf schemas (frame CompressedImage PNG/JPEG, masks mono8 and fields
-32FC1 RawImage, sticks ImageAnnotations, log Log); figure, angles, status, energy and DP tables are JSON
-channels carrying `frame`. log_time = start + frame·1e9/fps, sequence = frame. zstd chunks.
+Images use Foxglove's well-known protobuf schemas (frame RawImage bgr8, or CompressedImage PNG/JPEG; masks
+mono8 and fields 32FC1 RawImage, sticks ImageAnnotations, log Log); figure, angles, status, energy and DP
+tables are JSON channels carrying `frame`. log_time = start + frame·1e9/fps, sequence = frame. zstd chunks.
 """
 
 from __future__ import annotations
@@ -30,9 +30,10 @@ from tracker import figure
 from tracker.tracking import FrameResult
 
 from . import names
-from .base import Recorder, dumps, floats
+from .base import Recorder, dumps, fast_dumps, floats, jsonable, number
 
 CAMERA = "camera"  # frame_id of every image and annotation
+FRAME_FORMATS = ("raw", "png", "jpeg")
 STICK_COLOURS = {names.STICK_PREDICTED: (1.0, 0.78, 0.0), names.STICK_FITTED: (0.0, 0.86, 1.0)}
 JSON_SCHEMAS: dict[str, dict[str, Any]] = {
     "stickgait.Figure": {"frame": "integer", "time_s": "number", "direction": "integer",
@@ -59,7 +60,11 @@ def json_schema(name: str) -> bytes:
 
 def exact(a: np.ndarray) -> list[float | str]:
     """Flattened values as JSON numbers, non-finite ones as the strings "inf", "-inf", "nan" (exact)."""
-    return [float(v) if np.isfinite(v) else str(v) for v in np.asarray(a, dtype=float).ravel()]
+    a = np.asarray(a, dtype=float).ravel()
+    values = a.tolist()
+    for k in np.flatnonzero(~np.isfinite(a)).tolist():
+        values[k] = str(a[k])
+    return values
 
 
 def stamp(ns: int) -> Timestamp:
@@ -67,11 +72,11 @@ def stamp(ns: int) -> Timestamp:
 
 
 def raw_image(ns: int, image: np.ndarray, encoding: str) -> RawImage:
-    """RawImage of a mono8 (uint8) or 32FC1 (float32, little-endian) H×W array."""
-    data = np.ascontiguousarray(image, dtype=np.uint8 if encoding == "mono8" else "<f4")
-    h, w = data.shape
+    """RawImage of a mono8 (uint8 H×W), bgr8 (uint8 H×W×3) or 32FC1 (float32 H×W, little-endian) array."""
+    data = np.ascontiguousarray(image, dtype="<f4" if encoding == "32FC1" else np.uint8)
+    h, w = data.shape[:2]
     return RawImage(timestamp=stamp(ns), frame_id=CAMERA, width=w, height=h, encoding=encoding,
-                    step=w * data.itemsize, data=data.tobytes())
+                    step=data.strides[0], data=data.tobytes())
 
 
 def stick_annotations(ns: int, nodes: np.ndarray, colour: tuple[float, float, float]) -> ImageAnnotations:
@@ -92,14 +97,19 @@ def stick_annotations(ns: int, nodes: np.ndarray, colour: tuple[float, float, fl
 class McapRecorder(Recorder):
     """Writes `<path>` (.mcap): protobuf images, JSON records, a metadata record; flushed every N frames."""
 
-    def __init__(self, path: str | Path, flush_every: int = 30, frame_format: str = "png",
-                 chunk_size: int = 1 << 20) -> None:
-        if frame_format not in ("png", "jpeg"):
-            raise ValueError(f"frame_format must be 'png' or 'jpeg', got {frame_format!r}")
+    def __init__(self, path: str | Path, flush_every: int = 30, frame_format: str = "raw",
+                 jpeg_quality: int = 90, chunk_size: int = 8 << 20) -> None:
+        """frame_format: "raw" (RawImage bgr8/mono8, lossless, zstd in the chunk: ~3× cheaper than PNG),
+        "png" (lossless CompressedImage) or "jpeg" (lossy, `jpeg_quality`). chunk_size is uncompressed
+        bytes: ~10 frames a chunk, so the writer's in-memory chunk index grows ~0.3 KB a frame (~1 KB
+        with 1 MiB chunks); flush() still closes a chunk every `flush_every` frames."""
+        if frame_format not in FRAME_FORMATS:
+            raise ValueError(f"frame_format must be one of {FRAME_FORMATS}, got {frame_format!r}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_every = flush_every
         self.frame_format = frame_format
+        self.jpeg_quality = jpeg_quality
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         self.writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self.writer.start(profile="", library="stickgait")
@@ -136,8 +146,9 @@ class McapRecorder(Recorder):
                                 sequence=frame)
 
     def _json(self, topic: str, schema: str, payload: dict[str, Any], ns: int) -> None:
+        """A JSON record; the payload holds plain values only (base.floats / number / exact)."""
         cid = self._channel(topic, schema)
-        self.writer.add_message(cid, log_time=ns, data=dumps(payload).encode(), publish_time=ns,
+        self.writer.add_message(cid, log_time=ns, data=fast_dumps(payload), publish_time=ns,
                                 sequence=payload["frame"])
 
     def log_time(self, result: FrameResult) -> int:
@@ -154,11 +165,7 @@ class McapRecorder(Recorder):
 
     def write(self, result: FrameResult, frame: np.ndarray) -> None:
         ns, i, front = self.log_time(result), result.index, result.front
-        ok, buf = cv2.imencode("." + self.frame_format, frame)
-        if not ok:
-            raise ValueError("the frame could not be encoded")
-        self._proto(names.FRAME, CompressedImage(timestamp=stamp(ns), frame_id=CAMERA, data=buf.tobytes(),
-                                                 format=self.frame_format), i, ns)
+        self._proto(names.FRAME, self._frame_image(ns, frame), i, ns)
         self._proto(names.SILHOUETTE, raw_image(ns, front.silhouette.astype(np.uint8) * 255, "mono8"), i, ns)
         self._proto(names.SKELETON, raw_image(ns, front.skeleton.astype(np.uint8) * 255, "mono8"), i, ns)
         self._proto(names.SIGMA, raw_image(ns, front.sigma, "32FC1"), i, ns)
@@ -174,30 +181,41 @@ class McapRecorder(Recorder):
         if self.flush_every and self.frames % self.flush_every == 0:
             self.writer.flush()
 
+    def _frame_image(self, ns: int, frame: np.ndarray) -> RawImage | CompressedImage:
+        """The input frame as RawImage (bgr8 / mono8) or as a PNG / JPEG CompressedImage."""
+        if self.frame_format == "raw":
+            return raw_image(ns, frame, "mono8" if frame.ndim == 2 else "bgr8")
+        params = [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality] if self.frame_format == "jpeg" else []
+        ok, buf = cv2.imencode("." + self.frame_format, frame, params)
+        if not ok:
+            raise ValueError("the frame could not be encoded")
+        return CompressedImage(timestamp=stamp(ns), frame_id=CAMERA, data=buf.tobytes(),
+                               format=self.frame_format)
+
     def _records(self, r: FrameResult, ns: int) -> None:
-        base = {"frame": r.index, "time_s": r.time_s}
+        base = {"frame": int(r.index), "time_s": float(r.time_s)}
         self._json(names.FIGURE, "stickgait.Figure", {
-            **base, "direction": r.direction, "nodes": floats(r.nodes), "predicted": floats(r.predicted),
+            **base, "direction": int(r.direction), "nodes": floats(r.nodes), "predicted": floats(r.predicted),
             "vector": floats(r.vector), "lengths": floats(r.lengths)}, ns)
-        predicted = None
+        predicted: list[float | None] = [None] * len(names.ANGLE_NAMES)
         if r.alpha_predicted is not None:
             ap = np.asarray(r.alpha_predicted, dtype=float)
-            predicted = np.concatenate([ap, figure.clinical_angles(ap)])
-        fitted = np.concatenate([r.alpha, r.clinical])
-        for j, name in enumerate(names.ANGLE_NAMES):
-            p = None if predicted is None else floats(predicted[j:j + 1])[0]
-            self._json(f"/angles/{name}", "stickgait.Angle",
-                       {**base, "fitted": floats(fitted[j:j + 1])[0], "predicted": p}, ns)
+            predicted = floats(np.concatenate([ap, figure.clinical_angles(ap)]))
+        fitted = floats(np.concatenate([r.alpha, r.clinical]))
+        for name, f, p in zip(names.ANGLE_NAMES, fitted, predicted, strict=True):
+            self._json(f"/angles/{name}", "stickgait.Angle", {**base, "fitted": f, "predicted": p}, ns)
         self._json(names.STATUS, "stickgait.Status", {
             **base, "status": r.status, "code": names.status_code(r.status),
-            "head_score": floats([r.head_score])[0], "flags": r.flags}, ns)
+            "head_score": None if r.head_score is None else number(r.head_score),
+            "flags": jsonable(r.flags)}, ns)
         self._json(names.ENERGY, "stickgait.Energy", {
-            **base, "energy": floats([r.energy])[0], "stick_energy": floats(r.stick_energy)}, ns)
+            **base, "energy": number(r.energy), "stick_energy": floats(r.stick_energy)}, ns)
         for k, (area, table) in enumerate(zip(r.areas or [], r.tables or [], strict=False)):
             table = np.asarray(table, dtype=float)
             self._json(names.dp(k), "stickgait.DPTable", {
-                **base, "origin": list(map(float, area.origin)), "step": float(area.step),
-                "shape": list(area.shape), "table_shape": list(table.shape), "table": exact(table)}, ns)
+                **base, "origin": floats(area.origin), "step": float(area.step),
+                "shape": [int(n) for n in area.shape], "table_shape": list(table.shape),
+                "table": exact(table)}, ns)
 
     def close(self) -> None:
         """Finish the file (summary, statistics, footer); idempotent."""

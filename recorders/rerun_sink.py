@@ -1,7 +1,8 @@
 """Rerun recorder: every intermediate product of every frame into a .rrd with an analyst's blueprint.
 
 The frame is stored as JPEG and the float fields as float16 (for viewing; the MCAP keeps full precision).
-Timelines: `frame` (sequence) and `video_time` (duration). Flushed every `flush_every` frames.
+Timelines: `frame` (sequence) and `video_time` (duration). Rows are queued and sent every `flush_every`
+frames as one chunk per entity (rerun_columns), so a live viewer sees them in steps of that many frames.
 """
 
 from __future__ import annotations
@@ -19,8 +20,20 @@ from tracker.tracking import FrameResult
 
 from . import names
 from .base import Recorder, dumps
+from .rerun_columns import (
+    PendingColumns,
+    depth_columns,
+    jpeg_columns,
+    keypoints_columns,
+    scalar_columns,
+    segmentation_columns,
+    text_log_columns,
+)
 
 PREDICTED_CLASS, FITTED_CLASS, SILHOUETTE_CLASS, SKELETON_CLASS = 1, 2, 3, 4
+SIGMA_COLUMNS, POTENTIAL_COLUMNS, DP_COLUMNS = (depth_columns(c) for c in ("viridis", "turbo", "inferno"))
+PREDICTED_COLUMNS = keypoints_columns(PREDICTED_CLASS, 1.5)
+FITTED_COLUMNS = keypoints_columns(FITTED_CLASS, 2.0)
 CLINICAL_VIEW = ("hip_flex_a", "hip_flex_b", "knee_flex_a", "knee_flex_b", "trunk_tilt")
 
 
@@ -82,6 +95,8 @@ class RerunRecorder(Recorder):
                  connect: str | None = None) -> None:
         """serve=(grpc port, web port): also stream live to a web viewer served on 127.0.0.1;
         connect=URL: also stream to a running viewer (e.g. rerun+http://127.0.0.1:9876/proxy)."""
+        if flush_every < 1:
+            raise ValueError(f"flush_every must be ≥ 1 (rows wait in memory for a flush), got {flush_every}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_every = flush_every
@@ -99,6 +114,8 @@ class RerunRecorder(Recorder):
             grpc = f"rerun+http://127.0.0.1:{serve[0]}/proxy"
             rr.serve_web_viewer(web_port=serve[1], open_browser=False, connect_to=grpc)
             self.viewer_url = f"http://127.0.0.1:{serve[1]}/?url={grpc}"
+        self.pending = PendingColumns()
+        self._last: tuple[int, float] | None = None  # frame and time of the last row written
         self._closed = False
         self._static()
 
@@ -120,50 +137,59 @@ class RerunRecorder(Recorder):
         self.rec.log(names.LOG, rr.TextLog(f"run started: {meta.get('input', '?')}", level="INFO"))
 
     def write(self, result: FrameResult, frame: np.ndarray) -> None:
-        rec, front = self.rec, result.front
-        rec.set_time("frame", sequence=result.index)
-        rec.set_time("video_time", duration=result.time_s)
-        encoded = jpeg(frame, self.jpeg_quality)
-        rec.log(names.FRAME, rr.EncodedImage(contents=encoded, media_type="image/jpeg"))
-        rec.log(names.SILHOUETTE, rr.SegmentationImage(front.silhouette.astype(np.uint8) * SILHOUETTE_CLASS))
-        rec.log(names.SKELETON, rr.SegmentationImage(front.skeleton.astype(np.uint8) * SKELETON_CLASS))
-        rec.log(names.SIGMA, rr.DepthImage(front.sigma.astype(np.float16), colormap="viridis"))
+        """Queue every product of one frame; every `flush_every` frames they go to the file as chunks."""
+        front, i, t = result.front, result.index, result.time_s
+        add = self.pending.add
+        add(names.FRAME, jpeg_columns, i, t, jpeg(frame, self.jpeg_quality))
+        masks = ((names.SILHOUETTE, front.silhouette, SILHOUETTE_CLASS), (names.SKELETON, front.skeleton,
+                                                                           SKELETON_CLASS))
+        for entity, mask, cls in masks:
+            add(entity, segmentation_columns, i, t, mask.astype(np.uint8) * cls)
+        add(names.SIGMA, SIGMA_COLUMNS, i, t, front.sigma.astype(np.float16))
         potential = front.potential if front.potential is not None else front.potential_squared
         if potential is not None:
-            rec.log(names.POTENTIAL, rr.DepthImage(potential.astype(np.float16), colormap="turbo"))
-        for i, table in enumerate(result.tables or []):
-            rec.log(names.dp(i), rr.DepthImage(np.asarray(table, dtype=np.float32), colormap="inferno"))
-        keypoints = np.arange(figure.N_NODES)
+            add(names.POTENTIAL, POTENTIAL_COLUMNS, i, t, potential.astype(np.float16))
+        for k, table in enumerate(result.tables or []):
+            add(names.dp(k), DP_COLUMNS, i, t, np.asarray(table, dtype=np.float32))
         if result.predicted is not None:
-            rec.log(names.STICK_PREDICTED, rr.Points2D(result.predicted, class_ids=PREDICTED_CLASS,
-                                                       keypoint_ids=keypoints, radii=1.5))
-        rec.log(names.STICK_FITTED, rr.Points2D(result.nodes, class_ids=FITTED_CLASS, keypoint_ids=keypoints,
-                                                radii=2.0))
+            add(names.STICK_PREDICTED, PREDICTED_COLUMNS, i, t, np.asarray(result.predicted, dtype=float))
+        add(names.STICK_FITTED, FITTED_COLUMNS, i, t, np.asarray(result.nodes, dtype=float))
         self._angles(result)
-        rec.log(names.STATUS, rr.Scalars(names.status_code(result.status)))
-        rec.log(names.ENERGY, rr.Scalars(result.energy))
+        add(names.STATUS, scalar_columns, i, t, float(names.status_code(result.status)))
+        add(names.ENERGY, scalar_columns, i, t, float(result.energy))
         level = "INFO" if result.status == "ok" else "WARN"
-        rec.log(names.LOG, rr.TextLog(f"frame {result.index}: {result.status}, energy {result.energy:.4g}",
-                                      level=level))
+        text = f"frame {i}: {result.status}, energy {result.energy:.4g}"
+        add(names.LOG, text_log_columns, i, t, (text, level))
         self.frames += 1
-        if self.flush_every and self.frames % self.flush_every == 0:
-            rec.flush()
+        self._last = (i, t)
+        if self.frames % self.flush_every == 0:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the queued rows (one chunk per entity) and wait until they are in the file."""
+        self.pending.send(self.rec)
+        self.rec.flush()
 
     def _angles(self, result: FrameResult) -> None:
-        fitted = np.concatenate([result.alpha, result.clinical])
-        for name, v in zip(names.ANGLE_NAMES, fitted, strict=True):
-            self.rec.log(names.angle(name, "fitted"), rr.Scalars(v))
+        i, t = result.index, result.time_s
+        fitted = np.concatenate([result.alpha, result.clinical]).astype(float)
+        for name, v in zip(names.ANGLE_NAMES, fitted.tolist(), strict=True):
+            self.pending.add(names.angle(name, "fitted"), scalar_columns, i, t, v)
         if result.alpha_predicted is not None:
             ap = np.asarray(result.alpha_predicted, dtype=float)
             predicted = np.concatenate([ap, figure.clinical_angles(ap)])
-            for name, v in zip(names.ANGLE_NAMES, predicted, strict=True):
-                self.rec.log(names.angle(name, "predicted"), rr.Scalars(v))
+            for name, v in zip(names.ANGLE_NAMES, predicted.tolist(), strict=True):
+                self.pending.add(names.angle(name, "predicted"), scalar_columns, i, t, v)
 
     def close(self) -> None:
         """Flush everything and finish the .rrd (footer included); idempotent."""
         if self._closed:
             return
         self._closed = True
-        self.rec.log(names.LOG, rr.TextLog(f"run finished: {self.frames} frames", level="INFO"))
-        self.rec.flush()
+        text = f"run finished: {self.frames} frames"
+        if self._last is not None:  # at the last frame's time, like every frame's log line
+            self.pending.add(names.LOG, text_log_columns, *self._last, (text, "INFO"))
+        else:
+            self.rec.log(names.LOG, rr.TextLog(text, level="INFO"))
+        self.flush()
         self.rec.disconnect()

@@ -1,12 +1,15 @@
 """Reading stickgait .rrd files: the poses table from the angle/track/stick entities, and single fields.
 
 Chunks are filtered by entity before anything is collected, so images are never decoded for the table.
-The .rrd must have its footer (a finished or flushed-and-closed file).
+A .rrd without its footer (the writer was killed) is read up to its last complete message; a warning says
+how many frames were recovered (readers.RecoveredWarning).
 """
 
 from __future__ import annotations
 
 import json
+import struct
+import tempfile
 import warnings
 from pathlib import Path
 from typing import Any
@@ -20,20 +23,96 @@ from tracker.errors import InputError
 from tracker.tracking import STATUSES
 
 from . import names
-from .readers import build_table
+from .readers import build_table, recovered
 
 # rerun.datatypes.ChannelDatatype codes of the image formats stickgait logs.
 CHANNEL_DTYPES = {6: np.uint8, 33: np.float16, 34: np.float32, 35: np.float64}
 
 
-def open_store(path: Path):
-    """The recording store of a .rrd (index only); a file without its footer is an InputError."""
+MAGIC = b"RRF2"
+FILE_HEADER = 12  # magic, version, options
+MESSAGE_HEADER = struct.Struct("<QQ")  # kind (0 = end of stream), payload length
+END = 0
+
+
+def complete_prefix(path: Path) -> tuple[int, int, str]:
+    """(bytes, messages) of the complete messages at the start of a .rrd stream, and what followed them.
+
+    A .rrd is a file header and a stream of messages (each a kind and a length, then the payload) ended
+    by an end-of-stream message and the footer; a killed writer leaves a stream cut anywhere."""
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC or size < FILE_HEADER:
+            raise InputError(path, "not a .rrd recording (no RRF2 header)")
+        offset, count = FILE_HEADER, 0
+        f.seek(offset)
+        while offset < size:
+            header = f.read(MESSAGE_HEADER.size)
+            if len(header) < MESSAGE_HEADER.size:
+                return offset, count, f"cut inside a message header at byte {offset}"
+            kind, length = MESSAGE_HEADER.unpack(header)
+            if kind == END:
+                return offset, count, "end of stream"
+            if offset + MESSAGE_HEADER.size + length > size:
+                end = offset + MESSAGE_HEADER.size + length
+                return offset, count, f"message {count + 1} cut at byte {size} of {end}"
+            offset += MESSAGE_HEADER.size + length
+            count += 1
+            f.seek(offset)
+    return offset, count, "no end-of-stream message"
+
+
+class RecoveredRrd:
+    """The complete messages of a .rrd without its footer, copied to a temporary file and streamed.
+
+    RrdReader.store() needs the footer, and RrdReader.stream() refuses a file whose last message is cut;
+    a copy of the messages before the cut streams fine (a file cut between messages is streamed as it
+    is). The copy lives as long as this object."""
+
+    def __init__(self, path: Path) -> None:
+        end, self.messages, why = complete_prefix(path)
+        self.problem = f"no footer; {self.messages} complete messages, {why}"
+        self._copy = None
+        if end < path.stat().st_size:
+            self._copy = tempfile.NamedTemporaryFile(suffix=".rrd")  # noqa: SIM115 - deleted with this object
+            self._copy_prefix(path, end)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "no footer/manifest": known, and said by `problem`
+            self.reader = RrdReader(self._copy.name if self._copy is not None else path)
+
+    def _copy_prefix(self, path: Path, end: int) -> None:
+        with open(path, "rb") as f:
+            remaining = end
+            while remaining:
+                block = f.read(min(remaining, 1 << 24))
+                if not block:
+                    break
+                self._copy.write(block)
+                remaining -= len(block)
+        self._copy.flush()
+
+    def stream(self):
+        """The recording's chunks in file order (filter before collecting)."""
+        return self.reader.stream()
+
+
+def open_rrd(path: Path):
+    """The recording store of a finished .rrd (index only), or a RecoveredRrd of one without footer."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         reader = RrdReader(path)
     if any("no footer" in str(w.message) for w in caught):
-        raise InputError(path, "incomplete .rrd (no footer: the writer did not finish); use the .mcap")
+        return RecoveredRrd(path)
     return reader.store()
+
+
+def open_store(path: Path):
+    """The recording store of a finished .rrd (index only); a file without its footer is an InputError
+    (open_rrd reads what a killed run left)."""
+    store = open_rrd(path)
+    if isinstance(store, RecoveredRrd):
+        raise InputError(path, "incomplete .rrd (no footer: the writer did not finish)")
+    return store
 
 
 def entity_columns(store, content: str | list[str], component: str) -> dict[str, dict[str, np.ndarray]]:
@@ -62,7 +141,8 @@ def scalars(cols: dict[str, np.ndarray]) -> dict[int, float]:
 
 def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The poses table and run metadata of a .rrd."""
-    store = open_store(path)
+    store = open_rrd(path)
+    complete = not isinstance(store, RecoveredRrd)
     meta: dict[str, Any] = {}
     for ch in store.stream().filter(content=names.META, is_static=True):
         batch = ch.to_record_batch()
@@ -72,6 +152,8 @@ def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     series = entity_columns(store, [names.STATUS, names.ENERGY, *angles], "Scalars:scalars")
     sticks = entity_columns(store, names.STICK_FITTED, "Points2D:positions").get(names.STICK_FITTED)
     if sticks is None or names.STATUS not in series:
+        if not complete:
+            raise InputError(path, f"damaged recording: no complete frame ({store.problem})")
         raise InputError(path, "not a stickgait recording (no fitted figure or status)")
     per = {e: scalars(c) for e, c in series.items()}
     frames = [int(f) for f in sticks["frame"] if all(int(f) in per.get(e, {}) for e in
@@ -85,14 +167,16 @@ def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
                         np.array([per[names.ENERGY][f] for f in frames]), nodes,
                         {n: np.array([per[a][f] for f in frames]) for n, a in zip(names.ANGLE_NAMES, angles,
                                                                                     strict=True)})
-    meta["complete"] = True
+    meta["complete"] = complete
     meta["frames_read"] = len(frames)
+    if not complete:
+        recovered(path, len(frames), store.problem)
     return table, meta
 
 
 def read_rrd_field(path: Path, entity: str, frame: int) -> np.ndarray:
     """One logged image of frame `frame`: JPEG frame (BGR), mask (bool), field / DP table (as logged)."""
-    store = open_store(path)
+    store = open_rrd(path)
     for ch in store.stream().filter(content=entity, is_static=False):
         batch = ch.to_record_batch()
         rows = np.flatnonzero(batch.column("frame").to_numpy() == frame)

@@ -56,24 +56,41 @@ def test_interrupted_run_keeps_every_frame(long_scene, tmp_path, sig):
     assert 15 <= n < 240
     for suffix, got in frames.items():
         assert np.array_equal(got, np.arange(n)), suffix
-    done = subprocess.run([str(RERUN), "rrd", "verify", str(tmp_path / "run.rrd")], capture_output=True,
-                          text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
+    for cmd, suffix in ((["rrd", "verify"], ".rrd"), (["mcap", "check"], ".mcap")):
+        done = subprocess.run([str(RERUN), *cmd, str(tmp_path / f"run{suffix}")], capture_output=True,
+                              text=True, timeout=120)
+        assert done.returncode == 0, done.stdout + done.stderr
 
 
-def test_killed_run_leaves_an_mcap_the_reader_recovers(long_scene, tmp_path):
-    """SIGKILL allows no cleanup: the MCAP's chunks flushed so far are recovered, and the reader says so."""
+def test_killed_run_leaves_files_the_readers_recover(long_scene, tmp_path):
+    """SIGKILL allows no cleanup: the frames flushed so far (every 30) come back from the .mcap and the .rrd,
+    the readers say so, and `stickgait inspect` reports them instead of failing."""
     import warnings
+
+    from conftest import run_cli
 
     from recorders.readers import RecoveredWarning
 
     proc = track_until(long_scene, tmp_path, 70)
     proc.kill()
     proc.communicate(timeout=60)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        table, meta = read_recording(tmp_path / "run.mcap")
-    n = len(table["frame"])
-    assert n >= 30 and np.array_equal(table["frame"], np.arange(n))  # flushed every 30 frames
-    assert not meta["complete"]
-    assert any(issubclass(w.category, RecoveredWarning) and f"{n} frames" in str(w.message) for w in caught)
+    poses, _ = read_recording(tmp_path / "run.poses.csv")
+    for suffix in (".mcap", ".rrd"):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            table, meta = read_recording(tmp_path / f"run{suffix}")
+        n = len(table["frame"])
+        # frames 0…69 were written before the kill (the CSV had 70 rows): the flushes at 30 and 60 were done;
+        # the .rrd holds whole flushes only (the MCAP also closes a chunk whenever one reaches its size)
+        assert n >= 60 and np.array_equal(table["frame"], np.arange(n)), (suffix, n)
+        assert suffix == ".mcap" or n % 30 == 0, n
+        assert not meta["complete"] and meta["fps"] == 30.0, suffix
+        assert any(issubclass(w.category, RecoveredWarning) and f"{n} frames" in str(w.message)
+                   for w in caught), suffix
+        np.testing.assert_array_equal(table["status"], poses["status"][:n], err_msg=suffix)
+        for column in ("x9", "knee_flex_a"):  # the CSV's values (float32) of the same frames
+            got, want = (t[column][:n].astype(np.float32) for t in (table, poses))
+            np.testing.assert_array_equal(got, want, err_msg=f"{suffix} {column}")
+        shown = run_cli("inspect", tmp_path / f"run{suffix}")
+        assert shown.returncode == 0, shown.stderr
+        assert f"{n} frames" in shown.stdout and f"incomplete, {n} frames recovered" in shown.stdout

@@ -18,6 +18,7 @@ from recorders.mcap_sink import McapRecorder  # noqa: E402
 from recorders.poses_recorder import PosesRecorder  # noqa: E402
 from recorders.readers import RecoveredWarning, read_field, read_recording  # noqa: E402
 from recorders.rerun_sink import RerunRecorder  # noqa: E402
+from recorders.rrd_reader import complete_prefix  # noqa: E402
 from tracker.errors import InputError  # noqa: E402
 from tracker.evaluation import track_scene  # noqa: E402
 from tracker.figure import NODE_NAMES, POSE_COLUMNS  # noqa: E402
@@ -33,14 +34,25 @@ def meta_of(results) -> dict:
             "configuration": {"field": "gaussian"}, "stick_lengths": results[0].lengths}
 
 
-def record(results, frames, out: Path, flush_every: int = 30) -> Path:
-    """Write all three formats of one run to `out`.{mcap,rrd,poses.csv}."""
-    with FanOut(McapRecorder(out.with_suffix(".mcap"), flush_every=flush_every),
+def assert_rerun_cli_accepts(path: Path) -> None:
+    """`rerun rrd verify` / `rerun mcap check` (the tools in the rerun-sdk wheel) pass on a finished file."""
+    if not RERUN.exists():
+        pytest.skip("the rerun CLI is not installed")
+    cmd = ["rrd", "verify"] if path.suffix == ".rrd" else ["mcap", "check"]
+    done = subprocess.run([str(RERUN), *cmd, str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, f"{path}: {done.stdout}{done.stderr}"
+
+
+def record(results, frames, out: Path, flush_every: int = 30, **mcap_options) -> Path:
+    """Write all three formats of one run to `out`.{mcap,rrd,poses.csv}; the rerun CLI checks both files."""
+    with FanOut(McapRecorder(out.with_suffix(".mcap"), flush_every=flush_every, **mcap_options),
                 RerunRecorder(out.with_suffix(".rrd"), flush_every=flush_every),
                 PosesRecorder(out.with_suffix(".poses.csv"))) as rec:
         rec.begin(meta_of(results))
         for r, f in zip(results, frames, strict=True):
             rec.write(r, f)
+    for suffix in (".mcap", ".rrd"):
+        assert_rerun_cli_accepts(out.with_suffix(suffix))
     return out
 
 
@@ -90,6 +102,27 @@ def test_table_round_trip_is_float32_exact(run, fmt):
     assert meta["complete"] is True
 
 
+def test_tables_are_in_input_pixels_at_a_working_scale(run, tmp_path):
+    """Frames shrunk to a working size (meta 'scale' = input / working): every format's table gives the
+    nodes in input pixels, the same float32 numbers from each."""
+    scene, results, _ = run
+    scale = 2.5
+    out = tmp_path / "scaled"
+    meta = {**meta_of(results), "scale": scale}
+    with FanOut(McapRecorder(out.with_suffix(".mcap")), RerunRecorder(out.with_suffix(".rrd")),
+                PosesRecorder(out.with_suffix(".poses.csv"), scale)) as rec:
+        rec.begin(meta)
+        for r, f in zip(results, scene.frames, strict=True):
+            rec.write(r, f)
+    want = expected_table(results)
+    for c in want:
+        if c[0] in "xy" and c[1:].isdigit():
+            want[c] = want[c].astype(np.float32).astype(np.float64) * scale
+    for fmt in FORMATS:
+        table, _ = read_recording(path_of(out, fmt))
+        assert_table_equal(table, want)
+
+
 @pytest.mark.parametrize("fmt", ("mcap", "rrd"))
 def test_run_metadata_comes_back(run, fmt):
     _, results, out = run
@@ -103,7 +136,7 @@ def test_run_metadata_comes_back(run, fmt):
 def test_mcap_fields_are_full_precision(run, k):
     scene, results, out = run
     path, front = path_of(out, "mcap"), results[k].front
-    np.testing.assert_array_equal(read_field(path, "frame", k), scene.frames[k])  # PNG: lossless
+    np.testing.assert_array_equal(read_field(path, "frame", k), scene.frames[k])  # RawImage: lossless
     np.testing.assert_array_equal(read_field(path, "silhouette", k), front.silhouette)
     np.testing.assert_array_equal(read_field(path, "skeleton", k), front.skeleton)
     sigma = read_field(path, "/fields/sigma", k)
@@ -142,13 +175,50 @@ def test_table_reading_decodes_no_image(run, monkeypatch):
     assert len(table["frame"]) == N_FRAMES
 
 
-@pytest.mark.skipif(not RERUN.exists(), reason="the rerun CLI is not installed")
-@pytest.mark.parametrize("fmt", ("rrd", "mcap"))
-def test_rerun_cli_accepts_the_files(run, fmt):
-    cmd = ["rrd", "verify"] if fmt == "rrd" else ["mcap", "check"]
-    done = subprocess.run([str(RERUN), *cmd, str(path_of(run[2], fmt))], capture_output=True, text=True,
-                          timeout=120)
-    assert done.returncode == 0, done.stdout + done.stderr
+@pytest.mark.parametrize("frame_format", ("png", "jpeg"))
+def test_mcap_frame_formats_round_trip(run, tmp_path, frame_format):
+    """PNG frames come back exact, JPEG ones close (and smaller); the records are the same either way."""
+    scene, results, out = run
+    n = 4
+    other = record(results[:n], scene.frames[:n], tmp_path / frame_format, frame_format=frame_format)
+    for k in (0, n - 1):
+        got = read_field(path_of(other, "mcap"), "frame", k)
+        assert got.shape == scene.frames[k].shape and got.dtype == np.uint8
+        if frame_format == "png":
+            np.testing.assert_array_equal(got, scene.frames[k])
+        else:
+            assert np.mean(np.abs(got.astype(int) - scene.frames[k])) < 3
+    assert_table_equal(read_recording(path_of(other, "mcap"))[0], expected_table(results), n)
+    with pytest.raises(ValueError, match="frame_format"):
+        McapRecorder(tmp_path / "bad.mcap", frame_format="tiff")
+
+
+def test_rrd_chunks_follow_the_frames_not_the_clock(run, tmp_path):
+    """Every per-frame entity gets one chunk per `flush_every` frames however slowly frames arrive (rerun's
+    batcher cut one per entity every 200 ms tick: the file and the SDK's memory grew with wall time)."""
+    import time
+
+    from recorders import names
+    from recorders.rrd_reader import open_store
+
+    scene, results, _ = run
+    n, every = 12, 4
+    path = tmp_path / "slow.rrd"
+    with RerunRecorder(path, flush_every=every) as rec:
+        rec.begin(meta_of(results))
+        for k, (r, f) in enumerate(zip(results[:n], scene.frames[:n], strict=True)):
+            rec.write(r, f)
+            if k in (1, 6):
+                time.sleep(0.3)  # longer than the batcher's tick
+    assert_rerun_cli_accepts(path)
+    chunks: dict[str, int] = {}
+    for chunk in open_store(path).stream().filter(is_static=False):
+        chunks[chunk.entity_path] = chunks.get(chunk.entity_path, 0) + 1
+    per_frame = [names.FRAME, names.SILHOUETTE, names.SIGMA, names.STICK_FITTED, names.STATUS,
+                 names.angle("knee_flex_a", "fitted"), names.dp(9)]
+    assert {e: chunks.get(e) for e in per_frame} == {e: n // every for e in per_frame}
+    table, _ = read_recording(path)
+    assert_table_equal(table, expected_table(results), n)
 
 
 def test_truncated_mcap_yields_the_frames_of_complete_chunks(run, tmp_path):
@@ -167,6 +237,35 @@ def test_truncated_mcap_yields_the_frames_of_complete_chunks(run, tmp_path):
     assert 0 < n < N_FRAMES and meta["complete"] is False and meta["frames_read"] == n
     assert_table_equal(table, expected_table(results), n)
     assert meta["fps"] == 30.0
+
+
+def test_truncated_rrd_yields_the_frames_before_the_cut(run, tmp_path):
+    """A .rrd cut anywhere (a killed writer leaves no footer) gives every frame of its complete messages."""
+    scene, results, _ = run
+    path = tmp_path / "whole.rrd"
+    with RerunRecorder(path, flush_every=4) as rec:
+        rec.begin(meta_of(results))
+        for r, f in zip(results, scene.frames, strict=True):
+            rec.write(r, f)
+    data = path.read_bytes()
+    counts = []
+    for size in (len(data) * 3 // 10, len(data) * 6 // 10, len(data) - 100):  # the last: inside the footer
+        cut = tmp_path / f"cut_{size}.rrd"
+        cut.write_bytes(data[:size])
+        with pytest.warns(RecoveredWarning, match=r"recovered \d+ frames"):
+            table, meta = read_recording(cut)
+        n = len(table["frame"])
+        assert 0 < n <= N_FRAMES and n % 4 == 0, n  # whole flushes of 4 frames
+        assert meta["complete"] is False and meta["frames_read"] == n and meta["fps"] == 30.0
+        assert_table_equal(table, expected_table(results), n)
+        k = n - 1  # the fields of the last recovered frame are there too
+        np.testing.assert_array_equal(read_field(cut, "sigma", k), results[k].front.sigma.astype(np.float16))
+        counts.append(n)
+        end, _, _ = complete_prefix(cut)  # the same file cut between messages is read in place
+        cut.write_bytes(data[:end])
+        with pytest.warns(RecoveredWarning, match=f"recovered {n} frames"):
+            assert list(read_recording(cut)[0]["frame"]) == list(range(n))
+    assert counts[0] < counts[1] < counts[2] == N_FRAMES
 
 
 def damaged_files(run, tmp_path) -> list[Path]:

@@ -1,9 +1,12 @@
-"""Recorder sizes and speed: bytes per frame of each format, write throughput, and memory over a long run.
+"""Recorder sizes and speed: bytes and CPU time per frame of each format, and memory over a long run.
 
-Usage: python tools/bench_recorders.py [--long N]
-Tracks the bundled 90-frame scene once, then writes its results through each recorder alone and through
-all three at once; with --long N, writes N frames (the 90 results cycled, renumbered) through all three
-and prints wall time and peak memory every N/6 frames: it must not grow with the length of the run.
+Usage: python tools/bench_recorders.py [--long N] [--pace FPS]
+Tracks the bundled 90-frame scene once, then writes its results through each recorder alone (the MCAP
+with each frame format) and through all three at once. CPU ms/frame counts every thread of the process
+(rerun encodes and writes on its own threads), so on one core it is what the recorders take from tracking.
+With --long N, writes N frames (the 90 results cycled, renumbered) through all three and prints the
+resident memory every N/6 frames, its growth per frame, and the indexes that grow with the file.
+--pace FPS spaces the writes as a tracker running at FPS would (memory used to grow with wall time).
 """
 
 from __future__ import annotations
@@ -25,15 +28,28 @@ from recorders.base import FanOut  # noqa: E402
 from recorders.mcap_sink import McapRecorder  # noqa: E402
 from recorders.poses_recorder import PosesRecorder  # noqa: E402
 from recorders.rerun_sink import RerunRecorder  # noqa: E402
+from recorders.rrd_reader import complete_prefix  # noqa: E402
 from tracker.evaluation import track_scene  # noqa: E402
 from tracker.scene import SceneParams, render_scene  # noqa: E402
 
 MAKERS = {"rrd": RerunRecorder, "mcap": McapRecorder, "poses.csv": PosesRecorder}
+ALONE = {"rrd": RerunRecorder, "mcap": McapRecorder,
+         "mcap png": lambda p: McapRecorder(p, frame_format="png"),
+         "mcap jpeg": lambda p: McapRecorder(p, frame_format="jpeg"), "poses.csv": PosesRecorder}
 
 
 def rss_mb() -> float:
+    """Resident memory of this process now (MB; the peak where /proc is missing)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except OSError:
+        return peak_mb()
+
+
+def peak_mb() -> float:
     """Peak resident memory of this process so far (MB)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6  # ru_maxrss is in KiB on Linux
 
 
 def frames_of(results, frames, n: int):
@@ -45,44 +61,77 @@ def frames_of(results, frames, n: int):
         yield r, frames[i % len(frames)]
 
 
+def write(rec, results, frames, n: int, meta: dict, pace: float = 0.0, every: int = 0,
+          marks: list[float] | None = None) -> tuple[float, float]:
+    """Write n frames through `rec` (closing it); (wall s, CPU s), pauses excluded. Every `every` frames
+    print the memory and append it to `marks`."""
+    wall = cpu = 0.0
+    t0, c0 = time.perf_counter(), time.process_time()
+    with rec:
+        rec.begin(meta)
+        for r, f in frames_of(results, frames, n):
+            rec.write(r, f)
+            if pace:
+                wall += time.perf_counter() - t0
+                cpu += time.process_time() - c0
+                time.sleep(max(0.0, 1.0 / pace - (time.perf_counter() - t0)))
+                t0, c0 = time.perf_counter(), time.process_time()
+            if every and (r.index + 1) % every == 0:
+                now = rss_mb()
+                if marks is not None:
+                    marks.append(now)
+                print(f"  {r.index + 1:6d} frames: {wall + time.perf_counter() - t0:7.1f} s written, "
+                      f"memory {now:6.0f} MB (peak {peak_mb():4.0f})", flush=True)
+    return wall + time.perf_counter() - t0, cpu + time.process_time() - c0
+
+
+def mcap_indexes(path: Path) -> str:
+    """Chunks of an MCAP and the size of its summary (chunk and message-index records grow with the file)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    chunks = len(summary.chunk_indexes)
+    data_end = min(ci.chunk_start_offset + ci.chunk_length + ci.message_index_length
+                   for ci in summary.chunk_indexes[-1:])
+    return f"{chunks} chunks, summary {(path.stat().st_size - data_end) / 1e6:.2f} MB"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--long", type=int, default=0, help="frames of the long run (18000 = 10 min at 30 fps)")
+    ap.add_argument("--pace", type=float, default=0.0, help="space the long run's writes to this frame rate")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     scene = render_scene(SceneParams())
     results = track_scene(scene)
-    meta = {"input": "bench", "fps": 30.0}
+    n, meta = len(results), {"input": "bench", "fps": 30.0}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        for fmt, make in MAKERS.items():
-            path = out / f"one.{fmt}"
-            t0 = time.perf_counter()
-            with make(path) as rec:
-                rec.begin(meta)
-                for r, f in frames_of(results, scene.frames, len(results)):
-                    rec.write(r, f)
-            dt = time.perf_counter() - t0
-            print(f"{fmt:>9}: {path.stat().st_size / len(results) / 1024:7.1f} KiB/frame, "
-                  f"{len(results) / dt:6.0f} frames/s written")
-        t0 = time.perf_counter()
-        with FanOut(*(make(out / f"all.{fmt}") for fmt, make in MAKERS.items())) as rec:
-            rec.begin(meta)
-            for r, f in frames_of(results, scene.frames, len(results)):
-                rec.write(r, f)
-        print(f"all three: {len(results) / (time.perf_counter() - t0):6.0f} frames/s written")
+        for fmt, make in ALONE.items():
+            path = out / f"one.{fmt.replace(' ', '_')}"
+            wall, cpu = write(make(path), results, scene.frames, n, meta)
+            print(f"{fmt:>10}: {path.stat().st_size / n / 1024:7.1f} KiB/frame, "
+                  f"{1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
+        wall, cpu = write(FanOut(*(make(out / f"all.{fmt}") for fmt, make in MAKERS.items())), results,
+                          scene.frames, n, meta)
+        print(f" all three: {1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
         if args.long:
             step = max(1, args.long // 6)
-            t0 = time.perf_counter()
-            with FanOut(*(make(out / f"long.{fmt}") for fmt, make in MAKERS.items())) as rec:
-                rec.begin(meta)
-                for r, f in frames_of(results, scene.frames, args.long):
-                    rec.write(r, f)
-                    if (r.index + 1) % step == 0:
-                        print(f"  {r.index + 1:6d} frames: {time.perf_counter() - t0:7.1f} s, "
-                              f"peak memory {rss_mb():6.0f} MB", flush=True)
+            print(f"long run: {args.long} frames through all three"
+                  + (f", paced at {args.pace:g} fps" if args.pace else ""))
+            start = rss_mb()
+            sink = FanOut(*(make(out / f"long.{fmt}") for fmt, make in MAKERS.items()))
+            marks: list[float] = []
+            wall, cpu = write(sink, results, scene.frames, args.long, meta, args.pace, step, marks)
+            slope = (marks[-1] - marks[0]) * 1e3 / (args.long - step) if len(marks) > 1 else float("nan")
+            print(f"  memory growth {slope:.2f} KB/frame from frame {step} to {args.long} "
+                  f"(before the run {start:.0f} MB); {1000 * cpu / args.long:.2f} ms/frame CPU")
             sizes = {fmt: (out / f"long.{fmt}").stat().st_size / 1e6 for fmt in MAKERS}
             print("  files: " + ", ".join(f"{k} {v:.0f} MB" for k, v in sizes.items()))
+            _, messages, _ = complete_prefix(out / "long.rrd")
+            print(f"  indexes: rrd {messages} messages (chunks, each with an entry in the footer's manifest, "
+                  f"held in memory until close); mcap {mcap_indexes(out / 'long.mcap')}")
 
 
 if __name__ == "__main__":
