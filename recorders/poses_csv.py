@@ -15,10 +15,19 @@ from tracker.figure import POSE_COLUMNS
 from tracker.tracking import FrameResult
 
 
+def input_pixels(nodes: np.ndarray, scale: float) -> np.ndarray:
+    """Working-pixel node coordinates → input pixels, as float32: the float32 working value times scale.
+
+    The .mcap and .rrd hold float32 working pixels (their images are at the working resolution); going
+    through float32 first makes every format's table the same float32 numbers."""
+    return (np.asarray(nodes, dtype=np.float32).astype(np.float64) * scale).astype(np.float32)
+
+
 def pose_row(result: FrameResult, scale: float = 1.0) -> list[str]:
-    """The CSV fields of one frame (nodes multiplied by `scale` to input pixels), each value the float32
-    nearest the result's, in 9 digits: read back, it is that float32 exactly (as in .mcap and .rrd)."""
-    values = np.concatenate([[result.energy], result.nodes.ravel() * scale, result.alpha, result.clinical])
+    """The CSV fields of one frame (nodes to input pixels by `scale`), each value the float32 nearest the
+    result's, in 9 digits: read back, it is that float32 exactly (as in .mcap and .rrd)."""
+    values = np.concatenate([[result.energy], input_pixels(result.nodes.ravel(), scale), result.alpha,
+                             result.clinical])
     text = [f"{v:.9g}" for v in values.astype(np.float32)]
     return [str(result.index), f"{result.time_s:.6f}", result.status, *text]
 

@@ -2,8 +2,9 @@
 
 `read_recording` returns the same columns as `poses_csv.read_poses` (figure.POSE_COLUMNS) from a .mcap,
 .rrd or .poses.csv. It reads only the small per-frame records, never the images. An MCAP whose writer
-was killed (no summary) is read sequentially up to its last complete chunk; a warning says how many
-frames were recovered. Anything that is not a readable recording raises InputError.
+was killed (no summary) is read sequentially up to its last complete chunk, a .rrd without its footer up
+to its last complete message; a warning says how many frames were recovered. Anything that is not a
+readable recording raises InputError.
 """
 
 from __future__ import annotations
@@ -42,16 +43,28 @@ def read_recording(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, A
     k = kind(path)
     try:
         if k == "csv":
-            return read_csv(path), {"complete": True}
+            return read_csv(path)
         if k == "mcap":
             from .mcap_reader import read_mcap_table
-            return read_mcap_table(path)
+            return in_input_pixels(*read_mcap_table(path))
         from .rrd_reader import read_rrd_table
-        return read_rrd_table(path)
+        return in_input_pixels(*read_rrd_table(path))
     except InputError:
         raise
     except Exception as e:  # noqa: BLE001 - any decoding failure is a damaged file to the user
         raise InputError(path, f"damaged or not a .{k} recording ({type(e).__name__}: {one_line(e)})") from e
+
+
+def in_input_pixels(table: dict[str, np.ndarray], meta: dict[str, Any]) -> tuple[dict, dict]:
+    """The table with its node columns in input pixels: .mcap and .rrd store working pixels (meta 'scale'
+    is input / working), the CSV input pixels; converted as the CSV writer does, so all agree exactly."""
+    from .poses_csv import input_pixels
+    scale = float(meta.get("scale", 1.0) or 1.0)
+    out = dict(table)
+    for i in range(N_NODES):
+        for c in "xy":
+            out[f"{c}{i}"] = input_pixels(table[f"{c}{i}"], scale).astype(np.float64)
+    return out, meta
 
 
 def read_field(path: str | Path, name: str, frame: int) -> np.ndarray:
@@ -80,14 +93,37 @@ def one_line(e: BaseException) -> str:
     return text[0][:200] if text else ""
 
 
-def read_csv(path: Path) -> dict[str, np.ndarray]:
-    """The poses CSV through poses_csv.read_poses, checked for its header."""
-    from .poses_csv import read_poses
-    with open(path, newline="") as f:
-        header = f.readline().strip().split(",")
-    if tuple(header) != POSE_COLUMNS:
+def read_csv(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """(table, meta) of a poses CSV, every row checked. The writer flushes whole rows, so a last line
+    without its line end is a row cut short by a killed run: it is dropped, with a RecoveredWarning."""
+    try:
+        lines = path.read_bytes().decode("utf-8").splitlines(keepends=True)
+    except UnicodeDecodeError as e:
+        raise InputError(path, f"damaged or not a poses table (not text at byte {e.start})") from None
+    if not lines or lines[0].rstrip("\r\n").split(",") != list(POSE_COLUMNS):
         raise InputError(path, "not a poses table (unexpected header)")
-    return read_poses(path)
+    rows, complete = lines[1:], True
+    if rows and not rows[-1].endswith("\n"):
+        rows, complete = rows[:-1], False
+    from tracker.tracking import STATUSES
+
+    status, values = [], np.empty((len(rows), len(POSE_COLUMNS) - 1))
+    for i, line in enumerate(rows):
+        fields = line.rstrip("\r\n").split(",")
+        try:
+            if len(fields) != len(POSE_COLUMNS) or fields[2] not in STATUSES:
+                raise ValueError
+            values[i] = [float(v) for v in fields[:2] + fields[3:]]
+        except ValueError:
+            raise InputError(path, f"damaged poses table: line {i + 2} is not a row of "
+                                   f"{len(POSE_COLUMNS)} fields with a status and numbers") from None
+        status.append(fields[2])
+    numeric = [c for c in POSE_COLUMNS if c != "status"]
+    table = {c: np.array(status, dtype=str) if c == "status" else values[:, numeric.index(c)]
+             for c in POSE_COLUMNS}
+    if not complete:
+        recovered(path, len(rows), f"its last row was cut at byte {path.stat().st_size}")
+    return table, {"complete": complete, "frames_read": len(rows)}
 
 
 def build_table(frames: np.ndarray, time_s: np.ndarray, status: list[str], energy: np.ndarray,
@@ -142,9 +178,13 @@ def list_streams(path: str | Path) -> dict[str, int]:
             return {ch.topic: counts.get(cid, 0) for cid, ch in sorted(summary.channels.items())}
         from .rrd_reader import open_store
 
-        out: dict[str, int] = {}
-        for chunk in open_store(path).stream():
-            out[chunk.entity_path] = out.get(chunk.entity_path, 0) + 1
+        store, out = open_store(path), {}
+        # A finished file's manifest lists its chunks ("<entity> rows=… static=…"): no chunk is decoded,
+        # so damaged image chunks cannot abort the process (rerun's decoder panics on some of them).
+        entities = ([line.split(" rows=", 1)[0] for line in store.summary().splitlines()]
+                    if hasattr(store, "summary") else [chunk.entity_path for chunk in store.stream()])
+        for entity in entities:
+            out[entity] = out.get(entity, 0) + 1
         return dict(sorted(out.items()))
     except InputError:
         raise
