@@ -1,5 +1,5 @@
-"""From recordings to a gait report: angles, events, cycles, parameters, normal reference and scores."""
+"""From recordings to a gait report: angles, events, cycles, parameters, normal reference and scores.
 
-from .gait import AnalysisOptions, GaitAnalysis, analyse, analyse_table
-
-__all__ = ["AnalysisOptions", "GaitAnalysis", "analyse", "analyse_table"]
+The entry point is analysis.gait.analyse. Nothing is imported here, so that the CLI can read
+analysis.options without loading scipy.
+"""
