@@ -9,14 +9,16 @@ from tracker import dp, stick_energy
 from tracker.body import ANGLE_RANGES
 from tracker.dp import Constraints, SearchArea, solve, window_min, window_min_dense
 from tracker.evaluation import track_scene
-from tracker.figure import N_NODES
+from tracker.figure import N_NODES, wrap_deg
 from tracker.scene import SceneParams, render_scene
 from tracker.stick_energy import pair_energy_table
+from tracker.tracking import prior_costs
 
 
 def _clear_caches() -> None:
     dp.clear_caches()
-    assert not (dp._GEOMETRY or dp._SORTED or stick_energy._LERP) and stick_energy._lerp_held == 0
+    assert not (dp._GEOMETRY or dp._PAIR_INDEX or dp._SORTED or stick_energy._LERP)
+    assert stick_energy._lerp_held == 0
 
 
 def _angles(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
@@ -117,3 +119,74 @@ def test_tracking_repeats_exactly_with_warm_caches():
         assert np.array_equal(a.nodes, b.nodes, equal_nan=True)
         assert np.array_equal(a.alpha, b.alpha, equal_nan=True)
         assert a.energy == b.energy or (np.isnan(a.energy) and np.isnan(b.energy))
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The float64 bit patterns (so −0.0 and 0.0 differ, as do NaNs of other payloads)."""
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.int64)
+
+
+def _random_area(rng: np.random.Generator, step: float | None = None) -> SearchArea:
+    """Integer origins (tracker-like) half of the time, else fractional ones; steps 1–3 or fractional."""
+    shape = (int(rng.integers(1, 14)), int(rng.integers(1, 14)))
+    if rng.random() < 0.5:
+        origin = tuple(float(v) for v in rng.integers(-40, 300, 2))
+        return SearchArea(origin, step or float(rng.integers(1, 4)), shape)
+    origin = tuple(float(v) for v in rng.uniform(-40, 300, 2))
+    return SearchArea(origin, step or float(rng.uniform(0.3, 3)), shape)
+
+
+@pytest.mark.parametrize("same_step", [True, False])
+def test_pair_geometry_equals_pair_by_pair(same_step):
+    """Lengths and θ gathered from the distinct offsets are the floats computed for every pair."""
+    rng = np.random.default_rng(7 + same_step)
+    for _ in range(300):
+        a = _random_area(rng)
+        b = _random_area(rng, a.step if same_step else None)
+        direction = int(rng.choice([-1, 1]))
+        pa, pb = a.points(), b.points()
+        dx = pb[None, :, 0] - pa[:, None, 0]
+        dy = pb[None, :, 1] - pa[:, None, 1]
+        length, theta = dp._pair_geometry(a, b, direction)
+        assert np.array_equal(_bits(length), _bits(np.sqrt(dx * dx + dy * dy)))
+        assert np.array_equal(_bits(theta), _bits(np.degrees(np.arctan2(direction * dx, dy))))
+
+
+@pytest.mark.parametrize("size", [0, 5000])  # np.mod below _MOD_FREE_SIZE elements, comparisons above
+def test_wrap_difference_is_wrap_deg_bit_for_bit(size):
+    rng = np.random.default_rng(size)
+    edges = np.array([-180.0, 180.0, 0.0, -0.0, 90.0, -90.0, 1e-300, -1e-300, 5e-324, 1e-14, -1e-14,
+                      180 - 1e-13, -180 + 1e-13])
+    edges = np.clip(np.concatenate([edges, np.nextafter(edges, 400), np.nextafter(edges, -400)]), -180, 180)
+    theta = np.concatenate([edges, _angles(rng, (size,))])[None, :]
+    query = np.concatenate([edges[::2], _angles(rng, (size // 100,))])[:, None]
+    assert (theta.size * query.size < dp._MOD_FREE_SIZE) == (size == 0)
+    assert np.array_equal(_bits(dp._wrap_difference(theta, query)), _bits(wrap_deg(theta - query)))
+    wide = rng.uniform(-500, 500, (7, size + 2000))  # outside ±180°: the general arithmetic
+    assert np.array_equal(_bits(dp._wrap_difference(wide, query[:7])), _bits(wrap_deg(wide - query[:7])))
+
+
+def test_samples_follow_their_definition():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        lengths = rng.uniform(0.5, 90, (10, 2))
+        lengths[rng.random((10, 2)) < 0.3] = rng.integers(1, 60)
+        spacing = float(rng.choice([1.0, 1.5, rng.uniform(0.2, 3)]))
+        cons = Constraints(lengths, ANGLE_RANGES, 1, spacing)
+        want = [max(2, int(np.ceil(float(np.max(lengths[j])) / spacing))) for j in range(10)]
+        assert cons.samples() == want
+
+
+def test_prior_costs_equal_the_per_point_definition():
+    """The tracker's prior built from the grid axes is the per-point squared distance, bit for bit."""
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        areas = [_random_area(rng) for _ in range(N_NODES)]
+        predicted = rng.uniform(-10, 300, (N_NODES, 2))
+        radii = rng.uniform(0.2, 12, N_NODES)
+        weight = float(rng.uniform(0.01, 3))
+        for area, p, r, got in zip(areas, predicted, radii, prior_costs(areas, predicted, radii, weight),
+                                   strict=True):
+            d = area.points() - p
+            want = (weight * (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) / max(r, 1.0) ** 2).reshape(area.shape)
+            assert got.shape == area.shape and np.array_equal(_bits(got), _bits(want))

@@ -16,6 +16,7 @@ and the figure is recovered by backtracking from the best head position.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
@@ -34,8 +35,20 @@ _ORDER = (10, 8, 9, 7, 5, 3, 4, 2, 6, 1)
 # Far node of the stick that α_{k−1} is measured from.
 _HOST = {k: PARENT_STICK[k - 1] + 1 for k in range(2, N_NODES)}
 _HOSTED = {b: tuple(k for k in _ORDER if _HOST.get(k) == b) for b in range(1, N_NODES)}
+# Per node, the hosted messages of its own children (its subtree) and the others (the upper arms at the hip).
+_HOSTED_SPLIT = {
+    k: (tuple(c for c in _HOSTED[k] if PARENT[c] == k), tuple(c for c in _HOSTED[k] if PARENT[c] != k))
+    for k in range(1, N_NODES)
+}
+# Summed in _HOSTED order: the children must come first for own and G to be the same partial sums.
+assert all(_HOSTED[k] == sum(_HOSTED_SPLIT[k], ()) for k in _HOSTED_SPLIT)
 _ROW_OFFSET = 1000.0  # separates the rows' angle ranges (−180, 540] in one sorted array
 _TOL = 1e-9  # degrees: queries with a child angle this close to a window end are decided exactly
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 @dataclass(frozen=True)
@@ -52,15 +65,15 @@ class SearchArea:
 
     def xs(self) -> np.ndarray:
         """x coordinates of the grid columns (cached, read-only)."""
-        return self._grid()[0]
+        return self._xs
 
     def ys(self) -> np.ndarray:
         """y coordinates of the grid rows (cached, read-only)."""
-        return self._grid()[1]
+        return self._ys
 
     def points(self) -> np.ndarray:
         """(rows·cols, 2) candidate positions (x, y), row-major (cached, read-only)."""
-        return self._grid()[2]
+        return self._points
 
     @property
     def integral(self) -> bool:
@@ -71,23 +84,21 @@ class SearchArea:
             self.__dict__["_integral"] = flag
         return flag
 
-    def _grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(xs, ys, points), computed once per area: the tracker asks for them many times per frame.
+    # Computed once per area and only when asked for (the tracker asks many times per frame), stored
+    # outside the dataclass fields (cached_property writes the instance __dict__, frozen or not); the
+    # arrays are read-only so that no caller can change a shared copy.
+    @functools.cached_property
+    def _xs(self) -> np.ndarray:
+        return _read_only(self.origin[0] + self.step * np.arange(self.shape[1], dtype=np.float64))
 
-        Stored outside the dataclass fields (frozen, so through __dict__); the arrays are made
-        read-only so that no caller can change a shared copy.
-        """
-        grid = self.__dict__.get("_grid_cache")
-        if grid is None:
-            rows, cols = self.shape
-            xs = self.origin[0] + self.step * np.arange(cols, dtype=np.float64)
-            ys = self.origin[1] + self.step * np.arange(rows, dtype=np.float64)
-            pts = np.stack([np.tile(xs, rows), np.repeat(ys, cols)], axis=1)
-            for a in (xs, ys, pts):
-                a.setflags(write=False)
-            grid = (xs, ys, pts)
-            self.__dict__["_grid_cache"] = grid
-        return grid
+    @functools.cached_property
+    def _ys(self) -> np.ndarray:
+        return _read_only(self.origin[1] + self.step * np.arange(self.shape[0], dtype=np.float64))
+
+    @functools.cached_property
+    def _points(self) -> np.ndarray:
+        rows, cols = self.shape
+        return _read_only(np.stack([np.tile(self._xs, rows), np.repeat(self._ys, cols)], axis=1))
 
     @classmethod
     def around(cls, center, radius: int, step: float = 1.0) -> SearchArea:
@@ -109,7 +120,13 @@ class Constraints:
 
     def samples(self) -> list[int]:
         """Samples n_j per stick: enough for one per ``spacing`` px at the longest allowed length."""
-        return [max(2, math.ceil(float(np.max(self.lengths[j])) / self.spacing)) for j in range(N_STICKS)]
+        return list(self._samples)
+
+    @functools.cached_property
+    def _samples(self) -> tuple[int, ...]:
+        """Once per Constraints (frozen; the tracker asks for them in every solve)."""
+        longest = np.max(np.asarray(self.lengths, dtype=np.float64)[:N_STICKS], axis=1) / self.spacing
+        return tuple(max(2, math.ceil(float(v))) for v in longest)
 
 
 @dataclass
@@ -162,14 +179,34 @@ def _sparse_table(v: np.ndarray, longest: int) -> np.ndarray:
     return table
 
 
+def _wrap_difference(theta: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """wrap_deg(θ − query) (broadcast), bit for bit; large arrays without np.mod when both lie in ±180°.
+
+    wrap_deg is 180 − mod(180 − a, 360); for x = 180 − a in [−360, 720), mod(x, 360) is x + 360 below
+    0 (the very addition numpy's floor-mod makes), x − 360 from 360 on (exact, as fmod is) and x
+    between: comparisons and one add replace the division, which costs more on large arrays (on small
+    ones the extra calls cost more than they save).
+    """
+    a = np.subtract(theta, query)
+    np.subtract(180.0, a, out=a)
+    if a.size < _MOD_FREE_SIZE or not (
+        -180.0 <= min(theta.min(), query.min()) and max(theta.max(), query.max()) <= 180.0
+    ):
+        np.mod(a, 360.0, out=a)
+    else:
+        turns = (a < 0.0).view(np.int8) - (a >= 360.0).view(np.int8)  # +1, 0 or −1
+        a += turns * 360.0
+    return np.subtract(180.0, a, out=a)
+
+
+_MOD_FREE_SIZE = 1024  # elements; measured on one core: below this np.mod is the cheaper way
+
+
 def _window_min_masked(
     values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: float, hi: float
 ) -> np.ndarray:
-    """:func:`window_min_dense` with the same arithmetic (wrap_deg's ops, in place): for few queries."""
-    a = np.subtract(theta[:, None, :], query[:, :, None])
-    np.subtract(180.0, a, out=a)
-    np.mod(a, 360.0, out=a)
-    np.subtract(180.0, a, out=a)  # = wrap_deg(θ − query), bit for bit
+    """:func:`window_min_dense` with the same arithmetic (see _wrap_difference): for few queries."""
+    a = _wrap_difference(theta[:, None, :], query[:, :, None])
     ok = a >= lo
     ok &= a <= hi
     return np.where(ok, values[:, None, :], np.inf).min(axis=2)
@@ -262,19 +299,19 @@ def window_min(values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: flo
 WindowMin = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float], np.ndarray]
 
 
-def _message(k: int, g: np.ndarray, theta: list, angles: np.ndarray, wmin: WindowMin) -> np.ndarray:
+def _message(k: int, g: np.ndarray, theta: list, bounds: list, wmin: WindowMin) -> np.ndarray:
     """M_k(P_a, P_b) over the host stick a → b: min over P_k of G_k with α_{k−1} in range."""
     b = _HOST[k]
-    lo, hi = (float(v) for v in angles[k - 1])
+    lo, hi = bounds[k - 1]
     if PARENT[k] == b:
         return wmin(g, theta[k], theta[b].T, lo, hi).T
     return wmin(g, theta[k], theta[b], lo, hi)
 
 
-def _best_child(k: int, pos: list, g: list, theta: list, angles: np.ndarray) -> int:
+def _best_child(k: int, pos: list, g: list, theta: list, bounds: list) -> int:
     """Backtracking: the P_k that attains M_k at the chosen host stick."""
     b = _HOST[k]
-    lo, hi = (float(v) for v in angles[k - 1])
+    lo, hi = bounds[k - 1]
     row = pos[PARENT[k]]
     vals = g[k][row]
     if not _is_free(lo, hi):
@@ -282,27 +319,37 @@ def _best_child(k: int, pos: list, g: list, theta: list, angles: np.ndarray) -> 
     return int(np.argmin(vals))
 
 
+def _add_all(base: np.ndarray, terms: list) -> np.ndarray:
+    """base + terms[0] + terms[1] + … in that order, in a new array (base itself when there are none)."""
+    if not terms:
+        return base
+    out = base + terms[0]
+    for t in terms[1:]:
+        out += t
+    return out
+
+
 def _run_dp(
     energy: list, theta: list, areas: Sequence[SearchArea], constraints: Constraints, wmin: WindowMin
 ) -> DPResult:
-    """Min-sum over stick states given per-stick energy tables energy[k] (|A(parent)|, |A(k)|)."""
-    angles = np.asarray(constraints.angles, dtype=np.float64)
+    """Min-sum over stick states given per-stick energy tables energy[k] (|A(parent)|, |A(k)|).
+
+    The tables are only read (a leaf's G is its table itself); every sum is formed in the same order.
+    """
+    bounds = np.asarray(constraints.angles, dtype=np.float64).tolist()  # [lo, hi] per angle, as floats
     g: list = [None] * N_NODES
     msg: list = [None] * N_NODES
     own: list = [None] * N_NODES  # energy of node k's own subtree (figure tree) given its stick
     for k in _ORDER:
-        g[k] = energy[k].copy()
-        if k == 1:
-            lo, hi = (float(v) for v in angles[0])
-            if not _is_free(lo, hi):
-                g[k][~_angle_ok(theta[1], 0.0, lo, hi)] = np.inf
-        own[k] = g[k].copy()
-        for c in _HOSTED[k]:
-            g[k] += msg[c]
-            if PARENT[c] == k:
-                own[k] += msg[c]
+        base = energy[k]
+        if k == 1 and not _is_free(*bounds[0]):
+            base = base.copy()
+            base[~_angle_ok(theta[1], 0.0, *bounds[0])] = np.inf
+        children, others = _HOSTED_SPLIT[k]  # the messages of k's children come first in _HOSTED
+        own[k] = _add_all(base, [msg[c] for c in children])
+        g[k] = _add_all(own[k], [msg[c] for c in others])
         if k != 1:
-            msg[k] = _message(k, g[k], theta, angles, wmin)
+            msg[k] = _message(k, g[k], theta, bounds, wmin)
     total = g[1].min(axis=1)
     tables = [total.reshape(areas[0].shape)]
     tables += [own[k].min(axis=0).reshape(areas[k].shape) for k in range(1, N_NODES)]
@@ -315,23 +362,12 @@ def _run_dp(
     pos[0] = int(np.argmin(total))
     pos[1] = int(np.argmin(g[1][pos[0]]))
     for k in reversed(_ORDER[:-1]):
-        pos[k] = _best_child(k, pos, g, theta, angles)
-    pts = [a.points() for a in areas]
-    nodes = np.array([pts[i][pos[i]] for i in range(N_NODES)])
+        pos[k] = _best_child(k, pos, g, theta, bounds)
+    # points()[i] is (xs[i mod cols], ys[i div cols]): the chosen points without building every grid.
+    nodes = np.array([[a.xs()[i % a.shape[1]], a.ys()[i // a.shape[1]]]
+                      for a, i in zip(areas, pos, strict=True)])
     sticks = np.array([energy[k][pos[PARENT[k]], pos[k]] for k in range(1, N_NODES)])
     return DPResult(nodes, float(total[pos[0]]), sticks, tables, np.array(pos, dtype=np.int64))
-
-
-def _grid_pairs(a: SearchArea, b: SearchArea) -> tuple[np.ndarray, np.ndarray]:
-    """(|A(a)|, |A(b)|) components q − p of every pair, the same floats as points() differences."""
-    full = a.shape[:1] + a.shape[1:] + b.shape[:1] + b.shape[1:]  # (Ru, Cu, Rv, Cv)
-    dx = b.xs()[None, :] - a.xs()[:, None]
-    dy = b.ys()[None, :] - a.ys()[:, None]
-    flat = (a.size, b.size)
-    return (
-        np.broadcast_to(dx[None, :, None, :], full).reshape(flat),
-        np.broadcast_to(dy[:, None, :, None], full).reshape(flat),
-    )
 
 
 def _stick_tables(
@@ -372,6 +408,61 @@ def _geometry_key(a: SearchArea, b: SearchArea, direction: int) -> tuple | None:
     return (a.shape, a.step, b.shape, b.step, b.origin[0] - a.origin[0], b.origin[1] - a.origin[1], direction)
 
 
+def _pair_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.ndarray, np.ndarray]:
+    """(length, θ) tables of every pair, each computed once per distinct (Δx, Δy) and gathered.
+
+    Δx depends on the two columns only and Δy on the two rows, and on grids of one step most pairs share
+    their offset: sqrt and arctan2 run on the distinct offsets (as contiguous arrays, like the full
+    tables' would be), so every entry is the same float as computing it pair by pair.
+    """
+    if a.integral and b.integral and a.step == b.step and a.size and b.size:
+        # Integer grids of one step: Δx = bx0 − ax0 + step·(j − i) exactly, so the offsets are a range.
+        step = a.step
+        ux = (b.xs()[0] - a.xs()[-1]) + step * np.arange(a.shape[1] + b.shape[1] - 1, dtype=np.float64)
+        uy = (b.ys()[0] - a.ys()[-1]) + step * np.arange(a.shape[0] + b.shape[0] - 1, dtype=np.float64)
+        flat = _pair_index(a, b, None, None, ux.size)
+    else:
+        ux, ix = np.unique(b.xs()[None, :] - a.xs()[:, None], return_inverse=True)  # q − p per column pair
+        uy, iy = np.unique(b.ys()[None, :] - a.ys()[:, None], return_inverse=True)  # … per row pair
+        flat = _pair_index(a, b, iy, ix, ux.size)
+    ox = np.empty((uy.size, ux.size))
+    ox[...] = ux
+    oy = np.empty((uy.size, ux.size))
+    oy[...] = uy[:, None]
+    length = np.sqrt(ox * ox + oy * oy).ravel()
+    theta = np.degrees(np.arctan2(direction * ox, oy)).ravel()
+    return length[flat], theta[flat]
+
+
+_PAIR_INDEX: OrderedDict = OrderedDict()  # (shapes, offset indices) → (|A(a)|, |A(b)|) indices, oldest first
+_PAIR_INDEX_ENTRIES = 64
+
+
+def _pair_index(
+    a: SearchArea, b: SearchArea, iy: np.ndarray | None, ix: np.ndarray | None, n_x: int
+) -> np.ndarray:
+    """Index of each pair's offset in the (distinct Δy, distinct Δx) table, cached by the offset indices.
+
+    iy, ix None: grids of one integer step, where the offset of rows (i, j) is j − i + rows(a) − 1 (and
+    likewise for columns), so the indices depend on the shapes alone and a handful serve a whole run.
+    """
+    ru, rv, cu, cv = a.shape[0], b.shape[0], a.shape[1], b.shape[1]
+    key = (a.shape, b.shape, n_x) if iy is None else (a.shape, b.shape, n_x, iy.tobytes(), ix.tobytes())
+    flat = _PAIR_INDEX.get(key)
+    if flat is not None:
+        _PAIR_INDEX.move_to_end(key)
+        return flat
+    if iy is None:
+        iy = np.arange(rv)[None, :] - np.arange(ru)[:, None] + (ru - 1)
+        ix = np.arange(cv)[None, :] - np.arange(cu)[:, None] + (cu - 1)
+    flat = (iy.reshape(ru, 1, rv, 1) * n_x + ix.reshape(1, cu, 1, cv)).reshape(a.size, b.size)
+    flat.setflags(write=False)
+    _PAIR_INDEX[key] = flat
+    if len(_PAIR_INDEX) > _PAIR_INDEX_ENTRIES:
+        _PAIR_INDEX.popitem(last=False)
+    return flat
+
+
 def _stick_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.ndarray, np.ndarray]:
     """(|A(a)|, |A(b)|) read-only stick lengths |q − p| and orientations θ (figure.orientation), cached."""
     key = _geometry_key(a, b, direction)
@@ -379,9 +470,7 @@ def _stick_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.nd
     if hit is not None:
         _GEOMETRY.move_to_end(key)
         return hit
-    dx, dy = _grid_pairs(a, b)
-    length = np.sqrt(dx * dx + dy * dy)
-    theta = np.degrees(np.arctan2(direction * dx, dy))
+    length, theta = _pair_geometry(a, b, direction)
     length.setflags(write=False)
     theta.setflags(write=False)
     if key is not None:
@@ -397,6 +486,7 @@ def clear_caches() -> None:
     They only ever return what a recomputation would, so clearing them changes no result.
     """
     _GEOMETRY.clear()
+    _PAIR_INDEX.clear()
     _SORTED.clear()
     stick_energy_module.clear_lerp_cache()
 
@@ -446,16 +536,17 @@ def solve(
     image_energy = energy
     if unary is not None:
         energy = list(energy)
-        for k in {1 if k == 0 else k for k in range(N_NODES) if unary[k] is not None}:
-            energy[k] = energy[k].copy()  # only the tables a cost is added to
+        own_copy = set()  # tables already replaced by a sum of their own (the shared ones stay untouched)
         for k in range(N_NODES):
             if unary[k] is None:
                 continue
             cost = np.asarray(unary[k], dtype=np.float64).reshape(-1)
-            if k == 0:
-                energy[1] += cost[:, None]
+            j, term = (1, cost[:, None]) if k == 0 else (k, cost[None, :])
+            if j in own_copy:
+                energy[j] += term
             else:
-                energy[k] += cost[None, :]
+                energy[j] = energy[j] + term
+                own_copy.add(j)
     wmin = window_min if method == "fast" else window_min_dense
     result = _run_dp(energy, theta, areas, constraints, wmin)
     if unary is not None and np.isfinite(result.energy):

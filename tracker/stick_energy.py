@@ -78,12 +78,13 @@ def _lerp_matrix(offset: np.ndarray, frac: np.ndarray, size: int) -> np.ndarray:
 
 _LERP: OrderedDict = OrderedDict()  # (axis a, axis b, n) bytes → (starts, lerp matrix, size), oldest first
 _LERP_BUDGET = 1 << 22  # matrix elements kept in all (32 MB), the least recently used dropped first
-_LERP_MAX_ELEMENTS = 1 << 18  # bigger matrices are rare and cost more to keep than to rebuild
+_LERP_MAX_ELEMENTS = 1 << 14  # bigger ones (the 1 px leg search) hardly recur and would flush the rest
 _lerp_held = 0
 
 
-def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """(window start per sample, (S, size, |a|·|b|) lerp matrix, window size) of one axis, cached.
+def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarray, np.ndarray, int]:
+    """One axis's bilinear weights, cached: (lowest window start, highest, (S, size) index of each
+    sample's window rows relative to the lowest start, (S, size, |a|·|b|) lerp matrix, window size).
 
     They depend only on the two axes' coordinates and n, which recur from frame to frame (a person on a
     treadmill, a height that hardly changes): the cache is keyed by their exact bytes, so a hit returns
@@ -99,14 +100,16 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[np.ndarray, np.nda
         return hit
     start, offset, frac, size = _axis_weights(a, b, sample_fractions(n))
     weights = _lerp_matrix(offset, frac, size)
-    start.setflags(write=False)
+    lo, hi = int(start.min()), int(start.max())
+    rel = (start - lo)[:, None] + np.arange(size)
+    rel.setflags(write=False)
     weights.setflags(write=False)
-    out = (start, weights, size)
+    out = (lo, hi, rel, weights, size)
     if weights.size <= _LERP_MAX_ELEMENTS:
         _LERP[key] = out
         _lerp_held += weights.size
         while _lerp_held > _LERP_BUDGET:
-            _lerp_held -= _LERP.popitem(last=False)[1][1].size
+            _lerp_held -= _LERP.popitem(last=False)[1][3].size
     return out
 
 
@@ -139,14 +142,10 @@ def pair_energy_table(
     bilinear weights separate: per sample s, energy sums are WY_s · window_s · WX_sᵀ over a small window
     of P. The horizontal side is one batched product, the vertical side and the sum over s one GEMM.
     """
-    r_start, vert, n_r = _axis_lerp(ys_u, ys_v, n)  # vert: (S, n_r, Ru·Rv)
-    c_start, lerp_c, n_c = _axis_lerp(xs_u, xs_v, n)  # (S, n_c, Cu·Cv)
-    r0, c0 = int(r_start.min()), int(c_start.min())
-    block = _block(potential, r0, c0, int(r_start.max()) - r0 + n_r, int(c_start.max()) - c0 + n_c, outside)
-    win = block[
-        (r_start - r0)[:, None, None] + np.arange(n_r)[:, None],
-        (c_start - c0)[:, None, None] + np.arange(n_c),
-    ]  # (S, n_r, n_c)
+    r0, r1, rows, vert, n_r = _axis_lerp(ys_u, ys_v, n)  # vert: (S, n_r, Ru·Rv)
+    c0, c1, cols, lerp_c, n_c = _axis_lerp(xs_u, xs_v, n)  # (S, n_c, Cu·Cv)
+    block = _block(potential, r0, c0, r1 - r0 + n_r, c1 - c0 + n_c, outside)
+    win = block[rows[:, :, None], cols[:, None, :]]  # (S, n_r, n_c)
     horiz = win @ lerp_c  # (S, n_r, Cu·Cv)
     total = vert.reshape(-1, vert.shape[2]).T @ horiz.reshape(-1, horiz.shape[2])  # (Ru·Rv, Cu·Cv)
     ru, rv, cu, cv = len(ys_u), len(ys_v), len(xs_u), len(xs_v)
