@@ -1,6 +1,6 @@
 """Contact sheet: a grid of evenly sampled frames with the fitted stick figure drawn on each (issue #6).
 
-Frames come from the recording itself (`recorders.readers.read_field(path, 'frame', i)`, .mcap/.rrd);
+Frames come from the recording itself (`recorders.readers.read_fields(path, 'frame', frames)`, .mcap/.rrd);
 a .poses.csv holds none, so its figures are drawn on a blank canvas and the sheet says so. Each tile is
 a fixed window around the figure (sized from the tracked body height, so the person fills it whatever
 the video size), labelled with frame, time and status; legs in the report's leg colours.
@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from analysis.plots import BODY_COLOUR, LEG_COLOURS, LEG_NODES, body_height_px
-from recorders.readers import kind, read_field
+from recorders.readers import kind, read_field, read_fields
 from tracker.errors import InputError
 from tracker.figure import STICKS
 
@@ -77,6 +77,21 @@ def label(tile: np.ndarray, text: str, top: bool, colour=(255, 255, 255)) -> Non
     cv2.putText(tile, text, (5, y0 + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, 1, cv2.LINE_AA)
 
 
+def read_frames(recording: Path, frames: list[int]) -> dict[int, np.ndarray]:
+    """The frame images of `frames` the recording holds, read in one pass; a damaged recording frame by
+    frame instead, so the frames its damage spares still show."""
+    try:
+        return read_fields(recording, "frame", frames)
+    except InputError:
+        images = {}
+        for f in frames:
+            try:
+                images[f] = read_field(recording, "frame", f)
+            except InputError:
+                pass
+        return images
+
+
 def contact_sheet(ga: GaitAnalysis, recording: str | Path, max_tiles: int = 20,
                   columns: int = 5) -> tuple[np.ndarray, str | None]:
     """(BGR image of the sheet, note or None): sampled frames of `recording` with ga's fitted figures."""
@@ -94,13 +109,10 @@ def contact_sheet(ga: GaitAnalysis, recording: str | Path, max_tiles: int = 20,
     size_meta = ga.meta.get("input_size")
     input_size = tuple(int(v) for v in size_meta) if size_meta else None
     images: dict[int, np.ndarray | None] = {}
+    read = read_frames(recording, [int(ga.frame[i]) for i in rows]) if has_frames else {}
     for i in rows:
-        image = None
+        image = read.get(int(ga.frame[i]))  # None: e.g. a frame the recording lost, the tile says so
         if has_frames:
-            try:
-                image = read_field(recording, "frame", int(ga.frame[i]))
-            except InputError:
-                image = None  # e.g. a frame the recording lost: the tile says so
             if image is not None and image.ndim == 2:
                 image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
             if image is not None and input_size is not None and tuple(image.shape[1::-1]) != input_size:

@@ -1,13 +1,16 @@
-"""Reading stickgait MCAP files: the poses table from the JSON records, and single images or fields.
+"""Reading stickgait MCAP files: the poses table from the JSON records, and images or fields.
 
 With a summary (a finished file) the seeking reader is used; without one (the writer was killed) the
-file is read sequentially with NonSeekingReader up to its last complete chunk.
+file is read sequentially with NonSeekingReader up to its last complete chunk. Many frames of one field
+are read in one pass that decompresses only the chunks whose time range holds one of them.
 """
 
 from __future__ import annotations
 
+import bisect
+import io
 import json
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -15,8 +18,11 @@ import cv2
 import numpy as np
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from mcap.data_stream import ReadDataStream
 from mcap.reader import NonSeekingReader, make_reader
-from mcap.records import Message
+from mcap.records import Chunk, ChunkIndex, Message
+from mcap.stream_reader import breakup_chunk
+from mcap.summary import Summary
 
 from tracker.errors import InputError
 
@@ -129,6 +135,100 @@ def read_mcap_field(path: Path, topic: str, frame: int) -> np.ndarray:
         elif message.sequence == frame:
             return decode_image(t, message.data, scan.schemas.get(message.channel_id, ""))
     raise InputError(path, f"no {topic} at frame {frame}")
+
+
+def read_mcap_fields(path: Path, topic: str, frames: Iterable[int]) -> dict[int, np.ndarray]:
+    """frame → image / field / DP table of `topic` for each of `frames` the file holds, in one pass.
+
+    The sink sets sequence = frame and log_time = start + frame·1e9/fps, so with a summary only the
+    chunks holding the topic and one of the wanted log times are decompressed (the others only when the
+    run had no fps or a message read contradicts that mapping); only the wanted messages are decoded."""
+    wanted, out = {int(f) for f in frames}, {}
+    if not wanted:
+        return out
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        reader.get_header()
+        try:
+            summary = reader.get_summary()
+        except Exception:  # noqa: BLE001 - no footer: read sequentially below
+            summary = None
+        if summary is not None and summary.chunk_indexes:
+            meta = next((parse_meta(m.metadata) for m in reader.iter_metadata() if m.name == "stickgait"), {})
+            return sorted_by_frame(indexed_fields(f, summary, topic, wanted, meta))
+    scan = Scan(path, (topic,))  # no summary (or no chunks): every message of the topic, in file order
+    for t, message in scan.messages():
+        if message.sequence in wanted and message.sequence not in out:
+            out[message.sequence] = decode_message(t, message.data, scan.schemas.get(message.channel_id, ""))
+            if len(out) == len(wanted):
+                break
+    return sorted_by_frame(out)
+
+
+def sorted_by_frame(fields: dict[int, np.ndarray]) -> dict[int, np.ndarray]:
+    return {k: fields[k] for k in sorted(fields)}
+
+
+def expected_log_time(meta: dict[str, Any], frame: int) -> int | None:
+    """The log_time McapRecorder.log_time gives frame `frame` (None when the run had no fps)."""
+    fps = float(meta["fps"]) if meta.get("fps") else None
+    if fps is None or "start_ns" not in meta:
+        return None
+    return int(meta["start_ns"]) + round(frame * 1e9 / fps)
+
+
+def indexed_fields(f: io.BufferedReader, summary: Summary, topic: str, wanted: set[int],
+                   meta: dict[str, Any]) -> dict[int, np.ndarray]:
+    """The wanted frames of `topic` from the chunks the summary's chunk indexes point to: first those
+    whose time range holds a wanted frame's log time not yet found (or, if none does, the first chunk, to
+    check the mapping); the rest only if a frame is still missing and not every message of the topic
+    read sat at its frame's log time (then the mapping cannot be trusted)."""
+    channels = {cid for cid, ch in summary.channels.items() if ch.topic == topic}
+    chunks = [c for c in summary.chunk_indexes
+              if not c.message_index_offsets or channels & c.message_index_offsets.keys()]
+    times = {expected_log_time(meta, k): k for k in wanted}
+    if None in times:  # no fps: every chunk of the topic
+        first, rest = [(c, wanted) for c in chunks], []
+    else:
+        order = sorted(times)
+        held = [{times[t] for t in order[bisect.bisect_left(order, c.message_start_time):
+                                         bisect.bisect_right(order, c.message_end_time)]} for c in chunks]
+        first = [(c, h) for c, h in zip(chunks, held, strict=True) if h] or [(c, set()) for c in chunks[:1]]
+        rest = [(c, wanted) for c, h in zip(chunks, held, strict=True) if not h]
+    out: dict[int, np.ndarray] = {}
+    seen = confirmed = 0
+    for group in (first, rest):
+        if group is rest and seen and confirmed == seen:
+            break  # the mapping held for every message read: the skipped chunks hold no wanted frame
+        for chunk_index, frames in group:
+            if len(out) == len(wanted):
+                return out
+            if frames and frames <= out.keys():
+                continue  # its wanted frames were found in an earlier chunk
+            for record in read_chunk(f, chunk_index):
+                if not isinstance(record, Message) or record.channel_id not in channels:
+                    continue
+                seen += 1
+                confirmed += record.log_time == expected_log_time(meta, record.sequence)
+                if record.sequence in wanted and record.sequence not in out:
+                    channel = summary.channels[record.channel_id]
+                    schema = summary.schemas.get(channel.schema_id)
+                    out[record.sequence] = decode_message(topic, record.data, schema.name if schema else "")
+    return out
+
+
+def read_chunk(f: io.BufferedReader, chunk_index: ChunkIndex) -> list:
+    """The records of one chunk, its CRC checked (as SeekingReader.iter_messages reads a chunk)."""
+    f.seek(chunk_index.chunk_start_offset + 1 + 8, io.SEEK_SET)  # past the record's opcode and length
+    return breakup_chunk(Chunk.read(ReadDataStream(f)), validate_crc=True)
+
+
+def decode_message(topic: str, data: bytes, schema: str) -> np.ndarray:
+    """The array of one message of an image / field topic or of a DP table topic (JSON)."""
+    if topic.startswith("/dp/"):
+        payload = json.loads(data)
+        return np.array(payload["table"], dtype=float).reshape(payload["table_shape"])
+    return decode_image(topic, data, schema)
 
 
 def decode_image(topic: str, data: bytes, schema: str = "foxglove.RawImage") -> np.ndarray:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +89,27 @@ def read_field(path: str | Path, name: str, frame: int) -> np.ndarray:
         raise InputError(path, f"damaged or not a .{k} recording ({type(e).__name__}: {one_line(e)})") from e
 
 
+def read_fields(path: str | Path, name: str, frames: Iterable[int]) -> dict[int, np.ndarray]:
+    """frame → the field `name` (as read_field gives it) for each of `frames` the recording holds, read in
+    one pass that decodes only those frames; frames it lacks are absent from the dict."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "no such recording")
+    k, entity = kind(path), names.field_name(name)
+    if k == "csv":
+        raise InputError(path, "a poses table holds no images or fields")
+    try:
+        if k == "mcap":
+            from .mcap_reader import read_mcap_fields
+            return read_mcap_fields(path, entity, frames)
+        from .rrd_reader import read_rrd_fields
+        return read_rrd_fields(path, entity, frames)
+    except InputError:
+        raise
+    except Exception as e:  # noqa: BLE001
+        raise InputError(path, f"damaged or not a .{k} recording ({type(e).__name__}: {one_line(e)})") from e
+
+
 def one_line(e: BaseException) -> str:
     text = str(e).strip().splitlines()
     return text[0][:200] if text else ""
@@ -155,7 +177,7 @@ def recovered(path: Path, frames: int, why: str) -> None:
                   stacklevel=3)
 
 
-__all__ = ["RecoveredWarning", "read_field", "read_recording"]
+__all__ = ["RecoveredWarning", "read_field", "read_fields", "read_recording"]
 
 
 def list_streams(path: str | Path) -> dict[str, int]:

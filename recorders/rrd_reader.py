@@ -1,4 +1,4 @@
-"""Reading stickgait .rrd files: the poses table from the angle/track/stick entities, and single fields.
+"""Reading stickgait .rrd files: the poses table from the angle/track/stick entities, and fields.
 
 Chunks are filtered by entity before anything is collected, so images are never decoded for the table.
 A .rrd without its footer (the writer was killed) is read up to its last complete message; a warning says
@@ -11,6 +11,7 @@ import json
 import struct
 import tempfile
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -182,15 +183,41 @@ def read_rrd_field(path: Path, entity: str, frame: int) -> np.ndarray:
         rows = np.flatnonzero(batch.column("frame").to_numpy() == frame)
         if not len(rows):
             continue
-        row = int(rows[-1])
-        cols = batch.column_names
-        if "EncodedImage:blob" in cols:
-            blob = np.array(batch.column("EncodedImage:blob")[row].as_py()[0], dtype=np.uint8)
-            return cv2.imdecode(blob, cv2.IMREAD_UNCHANGED)
-        for arch in ("SegmentationImage", "DepthImage"):
-            if f"{arch}:buffer" in cols:
-                fmt = batch.column(f"{arch}:format")[row].as_py()[0]
-                buf = np.array(batch.column(f"{arch}:buffer")[row].as_py()[0], dtype=np.uint8)
-                image = buf.view(CHANNEL_DTYPES[fmt["channel_datatype"]]).reshape(fmt["height"], fmt["width"])
-                return image > 0 if arch == "SegmentationImage" else image
+        image = decode_row(batch, int(rows[-1]))
+        if image is not None:
+            return image
     raise InputError(path, f"no {entity} at frame {frame}")
+
+
+def read_rrd_fields(path: Path, entity: str, frames: Iterable[int]) -> dict[int, np.ndarray]:
+    """frame → logged image of `entity` for each of `frames` the file holds: one pass over that entity's
+    chunks only (stopping once all are found), decoding only the wanted rows (as read_rrd_field would)."""
+    wanted, out = {int(f) for f in frames}, {}
+    if not wanted:
+        return out
+    store = open_rrd(path)
+    for ch in store.stream().filter(content=entity, is_static=False):
+        batch = ch.to_record_batch()
+        column = batch.column("frame").to_numpy()
+        for frame in sorted((wanted - out.keys()) & set(column.tolist())):
+            image = decode_row(batch, int(np.flatnonzero(column == frame)[-1]))
+            if image is not None:
+                out[frame] = image
+        if len(out) == len(wanted):
+            break
+    return {k: out[k] for k in sorted(out)}
+
+
+def decode_row(batch: pa.RecordBatch, row: int) -> np.ndarray | None:
+    """The image in row `row` of an image entity's chunk (None if the chunk holds no image column)."""
+    cols = batch.column_names
+    if "EncodedImage:blob" in cols:
+        blob = np.array(batch.column("EncodedImage:blob")[row].as_py()[0], dtype=np.uint8)
+        return cv2.imdecode(blob, cv2.IMREAD_UNCHANGED)
+    for arch in ("SegmentationImage", "DepthImage"):
+        if f"{arch}:buffer" in cols:
+            fmt = batch.column(f"{arch}:format")[row].as_py()[0]
+            buf = np.array(batch.column(f"{arch}:buffer")[row].as_py()[0], dtype=np.uint8)
+            image = buf.view(CHANNEL_DTYPES[fmt["channel_datatype"]]).reshape(fmt["height"], fmt["width"])
+            return image > 0 if arch == "SegmentationImage" else image
+    return None

@@ -16,7 +16,7 @@ from recorders import mcap_reader  # noqa: E402
 from recorders.base import FanOut, Recorder  # noqa: E402
 from recorders.mcap_sink import McapRecorder  # noqa: E402
 from recorders.poses_recorder import PosesRecorder  # noqa: E402
-from recorders.readers import RecoveredWarning, read_field, read_recording  # noqa: E402
+from recorders.readers import RecoveredWarning, read_field, read_fields, read_recording  # noqa: E402
 from recorders.rerun_sink import RerunRecorder  # noqa: E402
 from recorders.rrd_reader import complete_prefix  # noqa: E402
 from tracker.errors import InputError  # noqa: E402
@@ -294,6 +294,96 @@ def test_missing_field_is_an_input_error(run):
         read_field(path_of(run[2], "mcap"), "sigma", 999)
     with pytest.raises(InputError):
         read_field(path_of(run[2], "poses.csv"), "sigma", 0)
+
+
+@pytest.fixture(scope="module")
+def small_chunks(run, tmp_path_factory):
+    """The run recorded again in many chunks (.mcap ~1 MiB chunks, both formats flushed every 4 frames)."""
+    scene, results, _ = run
+    return record(results, scene.frames, tmp_path_factory.mktemp("chunks") / "run", flush_every=4,
+                  chunk_size=1 << 20)
+
+
+ABSENT = (N_FRAMES, N_FRAMES + 40, -1)  # frames no recording of the run holds
+
+
+@pytest.mark.parametrize("fmt", ("mcap", "rrd"))
+@pytest.mark.parametrize("name", ("frame", "sigma", "/dp/hip"))
+def test_read_fields_equals_read_field_frame_by_frame(run, small_chunks, fmt, name):
+    """Many frames in one pass: the same arrays as read_field and as logged; absent frames are absent."""
+    scene, results, _ = run
+    path, frames = path_of(small_chunks, fmt), [N_FRAMES - 1, 0, 5, 6, 11]
+    got = read_fields(path, name, [*frames, *ABSENT])
+    assert list(got) == sorted(frames)
+    for k in frames:
+        np.testing.assert_array_equal(got[k], read_field(path, name, k))
+        assert got[k].dtype == read_field(path, name, k).dtype
+        if name == "sigma":
+            sigma = results[k].front.sigma
+            np.testing.assert_array_equal(got[k], sigma if fmt == "mcap" else sigma.astype(np.float16))
+        elif name == "frame" and fmt == "mcap":
+            np.testing.assert_array_equal(got[k], scene.frames[k])  # RawImage: lossless
+        elif name == "frame":
+            assert np.mean(np.abs(got[k].astype(int) - scene.frames[k])) < 3  # JPEG
+        else:
+            np.testing.assert_array_equal(got[k], results[k].tables[6].astype(got[k].dtype))
+    assert read_fields(path, name, ABSENT) == {} and read_fields(path, name, []) == {}
+
+
+def test_mcap_read_fields_decompresses_only_the_chunks_of_the_wanted_frames(run, small_chunks, monkeypatch):
+    """The chunk indexes' time ranges pick the chunks; if the frame → log time mapping proves wrong (here
+    shifted by 3 frames) the other chunks are read too, and the frames still come back."""
+    from mcap.reader import make_reader
+
+    scene, _, _ = run
+    path = path_of(small_chunks, "mcap")
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    channel = next(c for c, ch in summary.channels.items() if ch.topic == "/video/frame")
+    holding = sum(channel in c.message_index_offsets for c in summary.chunk_indexes)
+    reads = []
+    real_read = mcap_reader.read_chunk
+    monkeypatch.setattr(mcap_reader, "read_chunk", lambda f, c: reads.append(c) or real_read(f, c))
+    wanted = [2, 9]
+    got = read_fields(path, "frame", [*wanted, N_FRAMES + 40])
+    assert list(got) == wanted and holding >= 8, holding
+    assert len(reads) <= 2 * len(wanted) < holding  # a frame's messages may straddle two chunks
+    reads.clear()
+    assert read_fields(path, "frame", ABSENT) == {} and len(reads) == 1  # one chunk confirms the mapping
+    real_time = mcap_reader.expected_log_time
+    monkeypatch.setattr(mcap_reader, "expected_log_time", lambda meta, k: real_time(meta, k + 3))
+    reads.clear()
+    got = read_fields(path, "frame", wanted)
+    assert list(got) == wanted and len(reads) > 2 * len(wanted)
+    for k in wanted:
+        np.testing.assert_array_equal(got[k], scene.frames[k])
+
+
+def test_read_fields_of_a_truncated_mcap_gives_the_recovered_frames(run, tmp_path):
+    scene, results, _ = run
+    out = tmp_path / "cut"
+    with McapRecorder(out.with_suffix(".mcap"), flush_every=4) as rec:
+        rec.begin(meta_of(results))
+        for r, f in zip(results, scene.frames, strict=True):
+            rec.write(r, f)
+    data = out.with_suffix(".mcap").read_bytes()
+    cut = tmp_path / "cut_short.mcap"
+    cut.write_bytes(data[: len(data) * 6 // 10])
+    with pytest.warns(RecoveredWarning):
+        n = len(read_recording(cut)[0]["frame"])
+    got = read_fields(cut, "sigma", range(N_FRAMES))
+    assert n <= len(got) < N_FRAMES and list(got) == list(range(len(got)))
+    for k, sigma in got.items():
+        np.testing.assert_array_equal(sigma, results[k].front.sigma)
+
+
+def test_read_fields_of_damaged_files_are_one_line_input_errors(run, tmp_path):
+    for path in damaged_files(run, tmp_path):
+        if path.name == "cut.rrd":
+            continue  # a .rrd cut short is read up to the cut (absent frames are absent)
+        with pytest.raises(InputError) as err:
+            read_fields(path, "frame", range(N_FRAMES))
+        assert "\n" not in str(err.value) and str(path) in str(err.value), path
 
 
 class Failing(Recorder):
