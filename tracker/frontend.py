@@ -12,7 +12,9 @@ import numpy as np
 
 from . import potential as pot
 from . import skeleton as skel
-from .silhouette import SilhouetteParams, segment
+from .camera_shake import frame_shift, shifted
+from .person_identity import PersonPrior, body_region
+from .silhouette import SilhouetteParams, as_gray, segment_all
 
 FIELDS = ("gaussian", "squared")
 
@@ -25,6 +27,7 @@ class FrontEndParams:
     k: float = 0.5
     fields: tuple[str, ...] = ("gaussian",)
     tolerance: float = 1e-6  # Eq. 3.4 is exact to this absolute error
+    stabilise: bool = True  # undo camera shake: move each frame back onto the background (camera_shake)
 
     def __post_init__(self) -> None:
         unknown = set(self.fields) - set(FIELDS)
@@ -44,6 +47,11 @@ class FrontEndResult:
     sigma: np.ndarray  # float32, σ_k at skeleton points, 0 elsewhere
     potential: np.ndarray | None  # float32, Eq. 3.4 (Gaussian)
     potential_squared: np.ndarray | None  # float32, Eq. 3.3 (squared distance)
+    others: np.ndarray | None = None  # bool: foreground that is not the person (other blobs, cut pieces)
+    # Camera shake: the frame's shift (px) against the background, and the frame moved back onto the
+    # background (None when it did not move); every product above is in the background's coordinates.
+    shift: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    aligned: np.ndarray | None = None
 
     @property
     def has_person(self) -> bool:
@@ -58,20 +66,41 @@ class FrontEndResult:
 
 
 class FrontEnd:
-    """Runs the front end against one background image."""
+    """Runs the front end against one background image, frame after frame: the person is kept by identity
+    (`person_identity`: the prior figure's region, else the previous person mask)."""
 
     def __init__(self, background: np.ndarray, params: FrontEndParams = FrontEndParams()) -> None:
         self.background = background
         self.params = params
         self.background_ycc = cv2.cvtColor(background, cv2.COLOR_BGR2YCrCb) if background.ndim == 3 else None
+        self.previous: np.ndarray | None = None  # uint8 person mask of the previous frame
+        self.background_gray = as_gray(background).astype(np.float32)
 
-    def process(self, frame: np.ndarray) -> FrontEndResult:
-        """All front-end products of one frame."""
+    def process(self, frame: np.ndarray,
+                prior: PersonPrior | list[PersonPrior] | None = None) -> FrontEndResult:
+        """All front-end products of one frame (prior: the person's figure in the previous frame, or the
+        figures of every hypothesis still open: the person may be where any of them says)."""
         p = self.params
-        diff, sil, t = segment(frame, self.background, p.silhouette, self.background_ycc)
+        region = None
+        for one in [prior] if isinstance(prior, PersonPrior) else (prior or []):
+            mask = body_region(one, frame.shape[:2])
+            region = mask if region is None else cv2.bitwise_or(region, mask)
+        shift = np.zeros(2)
+        if p.stabilise:
+            person = self.previous
+            if person is None:  # no last place (first frame, after a loss): this frame's own silhouette
+                person = segment_all(frame, self.background, p.silhouette, self.background_ycc)[1]
+                person = person.astype(np.uint8)
+            shift = frame_shift(as_gray(frame), self.background_gray, person)
+        aligned = shifted(frame, -shift) if shift.any() else None
+        if aligned is not None:
+            frame = aligned
+        diff, sil, t, others = segment_all(frame, self.background, p.silhouette, self.background_ycc, region,
+                                           self.previous)
+        self.previous = sil.astype(np.uint8) if sil.any() else None
         dist = skel.quasi_euclidean_distance(sil)
         sk = skel.skeleton(dist, p.k)
         sigma = pot.sigma_field(sk, dist)
         gauss = pot.potential_gaussian(sk, sigma, p.tolerance) if "gaussian" in p.fields else None
         squared = pot.potential_squared(sk) if "squared" in p.fields else None
-        return FrontEndResult(diff, t, sil, dist, sk, sigma, gauss, squared)
+        return FrontEndResult(diff, t, sil, dist, sk, sigma, gauss, squared, others, shift, aligned)

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .person_identity import select_person
+
 KERNEL = np.ones((3, 3), np.uint8)
 
 
@@ -43,24 +45,39 @@ def as_gray(image: np.ndarray) -> np.ndarray:
 
 
 CHROMA_WEIGHT = 0.5
+CHROMA_SMEAR = 2  # px chroma errors reach beyond an edge after 4:2:0 subsampling and block coding
+
+
+def channel_differences(frame: np.ndarray, background: np.ndarray, background_ycc: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """(|ΔY|, max(|ΔCr|, |ΔCb|) or None for gray, chroma noise weight σ_Y / σ_C) against the background.
+
+    The weight puts chroma in units of the brightness noise (robust σ, each ≥ 1; σ_C the noisier
+    chroma channel): video chroma is far less noisy than Y, so there a colour change far above its
+    own noise (blue jeans on grey pavement) is found even when its brightness hardly changes."""
+    if frame.ndim != background.ndim:
+        frame, background = as_gray(frame), as_gray(background)
+    if frame.ndim == 2:
+        return cv2.absdiff(frame, background), None, 0.0
+    if background_ycc is None:
+        background_ycc = cv2.cvtColor(background, cv2.COLOR_BGR2YCrCb)
+    diff = cv2.absdiff(cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb), background_ycc)
+    dy = np.ascontiguousarray(diff[:, :, 0])
+    sigma_c = max(noise_sigma(diff[:, :, 1]), noise_sigma(diff[:, :, 2]), 1.0)
+    return dy, cv2.max(diff[:, :, 1], diff[:, :, 2]), max(noise_sigma(dy), 1.0) / sigma_c
+
+
+def combine(dy: np.ndarray, chroma: np.ndarray | None) -> np.ndarray:
+    """The recorded, thresholded difference max(|ΔY|, w·|ΔC|) with w = CHROMA_WEIGHT: codecs subsample
+    chroma (4:2:0), so its errors smear about a pixel beyond the body's edges."""
+    return dy if chroma is None else cv2.max(dy, cv2.convertScaleAbs(chroma, alpha=CHROMA_WEIGHT))
 
 
 def difference(frame: np.ndarray, background: np.ndarray,
                background_ycc: np.ndarray | None = None) -> np.ndarray:
-    """uint8 colour-aware difference: max(|ΔY|, w·|ΔCr|, w·|ΔCb|) in YCrCb (gray frames: |ΔY|).
-
-    Chroma is weighted down because video codecs subsample it (4:2:0): its errors smear about a pixel
-    beyond the body's edges."""
-    if frame.ndim != background.ndim:
-        frame, background = as_gray(frame), as_gray(background)
-    if frame.ndim == 2:
-        return cv2.absdiff(frame, background)
-    ycc = cv2.COLOR_BGR2YCrCb
-    if background_ycc is None:
-        background_ycc = cv2.cvtColor(background, ycc)
-    diff = cv2.absdiff(cv2.cvtColor(frame, ycc), background_ycc)
-    chroma = cv2.max(diff[:, :, 1], diff[:, :, 2])
-    return cv2.max(diff[:, :, 0], cv2.convertScaleAbs(chroma, alpha=CHROMA_WEIGHT))
+    """uint8 colour-aware difference: max(|ΔY|, w·|ΔCr|, w·|ΔCb|) in YCrCb (gray frames: |ΔY|)."""
+    dy, chroma, _ = channel_differences(frame, background, background_ycc)
+    return combine(dy, chroma)
 
 
 def compensate_gain(frame: np.ndarray, background: np.ndarray) -> np.ndarray:
@@ -79,7 +96,7 @@ def shadow_pixels(frame: np.ndarray, background: np.ndarray, candidates: np.ndar
                   ratio: tuple[float, float], band: float = 1.0) -> np.ndarray:
     """Among the candidate pixels of a colour frame in the lowest `band` of their height, those that are
     the background darkened at its own hue: brightness ratio a = f·b / b·b within `ratio` and colour
-    residual |f − a·b| within the noise."""
+    residual |f − a·b| within 3 × the noise."""
     out = np.zeros(candidates.shape, bool)
     rows = np.flatnonzero(candidates.any(axis=1))
     if rows.size == 0:
@@ -159,35 +176,67 @@ def fill_holes(mask: np.ndarray, max_area: float = np.inf) -> np.ndarray:
     return out
 
 
-def silhouette_from_difference(diff: np.ndarray, params: SilhouetteParams,
-                               frame: np.ndarray | None = None,
-                               background: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-    """(bool silhouette, threshold used) from a difference image (and, for shadows, its colour frame)."""
+def foreground(diff: np.ndarray, params: SilhouetteParams, chroma: np.ndarray | None = None,
+               chroma_weight: float = 0.0) -> tuple[np.ndarray, float, float]:
+    """(bool raw foreground, threshold, noise σ) of a combined difference; where chroma is cleaner than
+    brightness (chroma_weight > CHROMA_WEIGHT), chroma_weight·|ΔC| above the threshold also counts,
+    one pixel inside its own region (the codec's chroma smear beyond the body's edges is left out)."""
     noise = noise_sigma(diff)
     t = threshold_value(diff, params, noise)
     fg = diff > t
+    if chroma is not None and chroma_weight > CHROMA_WEIGHT:
+        strong = cv2.convertScaleAbs(chroma, alpha=chroma_weight) > t
+        fg |= cv2.erode(np.where(strong, 255, 0).astype(np.uint8), KERNEL, iterations=CHROMA_SMEAR) > 0
+    return fg, t, noise
+
+
+def silhouette_from_difference(diff: np.ndarray, params: SilhouetteParams,
+                               frame: np.ndarray | None = None,
+                               background: np.ndarray | None = None,
+                               chroma: np.ndarray | None = None,
+                               chroma_weight: float = 0.0,
+                               region: np.ndarray | None = None,
+                               previous: np.ndarray | None = None) -> tuple[np.ndarray, float, np.ndarray]:
+    """(bool silhouette, threshold used, bool other foreground) from a difference image (and, for colour
+    frames, the raw chroma difference with its noise weight, and the frame for shadows). The person is
+    chosen by `person_identity.select_person` (region: where the prior figure can be; previous: the
+    previous person mask)."""
+    fg, t, noise = foreground(diff, params, chroma, chroma_weight)
     if params.shadows and frame is not None and frame.ndim == 3 and background is not None \
             and background.ndim == 3 and fg.any():
         fg &= ~shadow_pixels(frame, background, fg, noise, params.shadow_ratio, params.shadow_band)
-    mask = np.where(fg, 255, 0).astype(np.uint8)
-    mask = largest_component(clean(mask), params.min_area)
+    cleaned = clean(np.where(fg, 255, 0).astype(np.uint8))
+    if region is None and previous is None:
+        mask = largest_component(cleaned, params.min_area)
+    else:
+        mask = select_person(cleaned, params.min_area, region, previous)
     if params.fill_holes and mask.any():
         mask = fill_holes(mask, params.max_hole_fraction * cv2.countNonZero(mask))
-    return mask > 0, t
+    return mask > 0, t, (cleaned > 0) & (mask == 0)
 
 
 def extract_silhouette(frame: np.ndarray, background: np.ndarray,
                        params: SilhouetteParams = SilhouetteParams()) -> np.ndarray:
-    """Bool silhouette of the person in a frame; all False when nobody is there."""
+    """Bool silhouette of the person in a frame (the largest blob); all False when nobody is there."""
     return segment(frame, background, params)[1]
 
 
 def segment(frame: np.ndarray, background: np.ndarray, params: SilhouetteParams = SilhouetteParams(),
-            background_ycc: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+            background_ycc: np.ndarray | None = None, region: np.ndarray | None = None,
+            previous: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """(difference image, bool silhouette, threshold) of a frame against the background (whose YCrCb
-    conversion may be given, to convert it once per run)."""
+    conversion may be given, to convert it once per run); region/previous keep the person by identity."""
+    return segment_all(frame, background, params, background_ycc, region, previous)[:3]
+
+
+def segment_all(frame: np.ndarray, background: np.ndarray, params: SilhouetteParams = SilhouetteParams(),
+                background_ycc: np.ndarray | None = None, region: np.ndarray | None = None,
+                previous: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """`segment` plus the bool mask of the other foreground (blobs and pieces not taken as the person)."""
     if params.gain:
         frame = compensate_gain(frame, background)
-    diff = difference(frame, background, background_ycc)
-    sil, t = silhouette_from_difference(diff, params, frame, background)
-    return diff, sil, t
+    dy, chroma, weight = channel_differences(frame, background, background_ycc)
+    diff = combine(dy, chroma)
+    sil, t, others = silhouette_from_difference(diff, params, frame, background, chroma, weight, region,
+                                                previous)
+    return diff, sil, t, others

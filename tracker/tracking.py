@@ -14,6 +14,7 @@ person returns.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 
@@ -24,6 +25,7 @@ from .dp import Constraints, DPResult, SearchArea, solve
 from .frontend import FrontEnd, FrontEndParams, FrontEndResult
 from .head import HeadTracker
 from .leg_identity import ANGLE_SWAP, swap_result_legs
+from .person_identity import PersonPrior
 from .predictor import make_predictor
 from .silhouette import as_gray
 from .start import extent, fit_start
@@ -35,6 +37,7 @@ SEARCH_RADIUS = np.array([0.0, 0.02, 0.035, 0.035, 0.05, 0.05, 0.025, 0.035, 0.0
 LEG_ANGLES = {"a": (6, 8), "b": (7, 9)}  # α indices of each leg's thigh and shank
 LEG_NODES = {"a": (7, 9), "b": (8, 10)}
 ARM_ANGLES = {"a": (1, 3), "b": (2, 4)}
+PRIOR_RADII = 1.0  # a node of the person is within this many search radii of its constant-velocity prediction
 
 
 @dataclass(frozen=True)
@@ -65,9 +68,8 @@ class TrackerParams:
         if self.field not in ("gaussian", "squared"):
             raise ValueError(f"field must be 'gaussian' or 'squared', got {self.field!r}")
         if self.field not in self.front.fields:
-            object.__setattr__(self, "front", FrontEndParams(self.front.silhouette, self.front.k,
-                                                             (*self.front.fields, self.field),
-                                                             self.front.tolerance))
+            object.__setattr__(self, "front", dataclasses.replace(self.front, fields=(*self.front.fields,
+                                                                                      self.field)))
 
 
 @dataclass
@@ -141,9 +143,9 @@ def prior_costs(areas: list[SearchArea], predicted: np.ndarray, radii: np.ndarra
     """Per-node cost of each candidate: weight × (distance to the prediction / search radius)²."""
     costs = []
     for area, p, r in zip(areas, predicted, radii, strict=True):
-        d = area.points() - p
-        d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]  # = ((pts − p)²).sum(axis=1), bit for bit
-        costs.append((weight * d2 / max(r, 1.0) ** 2).reshape(area.shape))
+        dx, dy = area.xs() - p[0], area.ys() - p[1]
+        d2 = (dy * dy)[:, None] + (dx * dx)[None, :]  # = ((pts − p)²).sum(axis=1) on the grid, bit for bit
+        costs.append(weight * d2 / max(r, 1.0) ** 2)
     return costs
 
 
@@ -166,6 +168,7 @@ class FigureTracker:
         self.started = False
         self.d = self.fixed_direction or 1
         self.height = float("nan")
+        self.start_height = float("nan")  # the height the first figure was fitted with
         self.lengths = np.zeros(figure.N_STICKS)
         self.frames_seen = 0
         self.init_given = False
@@ -173,6 +176,7 @@ class FigureTracker:
         self.head: HeadTracker | None = None
         self.heads: list[np.ndarray] = []
         self.last: FrameResult | None = None
+        self.before_last: np.ndarray | None = None  # nodes of the result before self.last
         self._before_update = None  # (predictor, angles, valid) of the last update, for swapped_copy
         self.crossing = False  # the thighs are crossing (their hip angles within crossing_deg[0])
         self.event: str | None = None  # "crossing" or "apart" on the frame that changed it
@@ -198,12 +202,16 @@ class FigureTracker:
         self.height = float(height)
         self.lengths = body.stick_lengths_for_height(self.height)
 
-    def _calibrate(self, silhouette_height: int) -> None:
-        """While calibrating, the person's height is the tallest silhouette so far (mid-stance is tallest)."""
+    def _calibrate(self, silhouette_height: int) -> bool:
+        """While calibrating, the person's height is the tallest silhouette so far (mid-stance is tallest).
+        True when it grew beyond the length tolerance: the first figure stood on an incomplete silhouette
+        (a head before a background of its colour), so it is fitted afresh."""
         self.frames_seen += 1
         calibrating = self.frames_seen <= max(1, round(self.params.calibration_s * self.fps))
         if calibrating and not self.init_given and silhouette_height > self.height:
             self._set_height(silhouette_height)
+            return silhouette_height > self.start_height * (1 + self.params.length_tolerance)
+        return False
 
     def _status(self, fit: DPResult, head_score: float) -> str:
         if not np.isfinite(fit.energy):
@@ -237,6 +245,7 @@ class FigureTracker:
                     best = (fit, height, areas, d)
             fit, height, areas, self.d = best
             self._set_height(height)
+        self.start_height = self.height
         self.head = HeadTracker(body.HEAD_RADIUS * self.height)
         self.started = bool(np.isfinite(fit.energy))
         if self.started:
@@ -334,8 +343,21 @@ class FigureTracker:
         out[7:] = legs.nodes[7:]
         return out
 
+    def person_prior(self) -> PersonPrior | None:
+        """Where this person should be in the next frame, for the front end to keep it by identity: the
+        last figure moved on at its nodes' last velocities, each node within its search radius. None
+        until two fits in a row give the velocities, and after a poor fit."""
+        last = self.last
+        if last is None or not self.started or not np.isfinite(last.nodes).all():
+            return None
+        before = self.before_last
+        if before is None or not np.isfinite(before).all() or last.status != "ok":
+            return None  # no velocity yet, or a poor fit: nothing is cut
+        return PersonPrior(2 * last.nodes - before, PRIOR_RADII * self._radii(), self.height, self.d)
+
     def step(self, frame: np.ndarray, front: FrontEndResult | None = None) -> FrameResult:
         """Track one frame (front: its front end, if already computed)."""
+        self.before_last = None if self.last is None else self.last.nodes
         result = self._track(frame, front)
         self.event = None
         if np.isfinite(result.nodes).all():
@@ -366,7 +388,7 @@ class FigureTracker:
         """Track one frame (before the leg-identity check)."""
         index, self.index = self.index, self.index + 1
         time_s = index / self.fps
-        front = self.front.process(frame) if front is None else front
+        front = self.front.process(frame, self.person_prior()) if front is None else front
         ext = extent(front.silhouette)
         if ext is not None and self.started and ext.height < self.params.min_height_fraction * self.height:
             ext = None
@@ -375,7 +397,7 @@ class FigureTracker:
                 self._reset()
             self.last = nan_result(index, time_s, front, self.d)
             return self.last
-        gray = as_gray(frame)
+        gray = as_gray(frame if front.aligned is None else front.aligned)  # camera shake undone
         potential = front.field(self.params.field)
         predicted = alpha_hat = None
         head_score = float("nan")
@@ -383,9 +405,13 @@ class FigureTracker:
         if not self.started:
             fit, areas = self._start(front, gray)
         else:
-            self._calibrate(ext.height)
-            predicted, alpha_hat, head_score = self._predict(gray)
-            fit, areas, cons = self._fit(potential, predicted, alpha_hat)
+            if self._calibrate(ext.height):
+                self.heads = []
+                self.predictor.reset()  # its history is of the figure being replaced
+                fit, areas = self._start(front, gray)
+            else:
+                predicted, alpha_hat, head_score = self._predict(gray)
+                fit, areas, cons = self._fit(potential, predicted, alpha_hat)
         if not np.isfinite(fit.energy):
             result = nan_result(index, time_s, front, self.d, "low_confidence")
             result.predicted, result.alpha_predicted, result.areas = predicted, alpha_hat, areas
@@ -400,6 +426,7 @@ class FigureTracker:
             alpha = figure.angles_from_nodes(nodes, self.d)
             learn = alpha.copy()
         flags.update(hidden_arms(nodes, front))
+        flags["other_foreground"] = front.others is not None and bool(front.others.any())  # ignored blobs
         valid = np.ones(figure.N_STICKS, bool)
         for s, (j1, j2) in ARM_ANGLES.items():
             if flags[f"arm_{s}_hidden"]:
@@ -448,7 +475,7 @@ class Tracker:
 
     def step(self, frame: np.ndarray) -> list[FrameResult]:
         """Track one frame; returns the results that are final now."""
-        front = self.front.process(frame)
+        front = self.front.process(frame, self._person_prior())
         for h, held in zip(self.hyps, self.held, strict=True):
             held.append(h.step(frame, front))
         if self.trial is not None:
@@ -457,6 +484,15 @@ class Tracker:
             self.settle -= 1
             return self._decide() if self.settle <= 0 else []
         return self._watch_crossing(frame, front)
+
+    def _person_prior(self) -> PersonPrior | list[PersonPrior] | None:
+        """Where the person should be, for the front end to keep it by identity: the leading hypothesis's
+        prediction; while the walking direction is on trial, every hypothesis's (the front end cuts only
+        what none of them explains)."""
+        if self.trial is None:
+            return self.hyps[self._leader()].person_prior()
+        priors = [h.person_prior() for h in self.hyps]
+        return None if None in priors else priors
 
     def _direction_trial(self) -> list[FrameResult]:
         energies = np.array([[r.energy for r in held] for held in self.held], dtype=float)
@@ -503,11 +539,20 @@ class Tracker:
         self.settle = max(1, round(self.params.settle_s * self.fps))
         return out
 
-    def _decide(self) -> list[FrameResult]:
-        """Keep the hypothesis with the lowest summed cost over the frames both fitted."""
+    def _leader(self) -> int:
+        """The hypothesis that fitted the most frames, then cost least over the frames all fitted."""
+        if len(self.hyps) == 1:
+            return 0
         e = np.array([[r.energy for r in held[self.fork_from:]] for held in self.held], dtype=float)
         common = np.isfinite(e).all(axis=0)
-        best = int(np.argmin(e[:, common].sum(axis=1))) if common.any() else 0
+        fitted = np.isfinite(e).sum(axis=1)
+        cost = e[:, common].sum(axis=1) if common.any() else np.zeros(len(e))
+        return int(np.lexsort((cost, -fitted))[0])
+
+    def _decide(self) -> list[FrameResult]:
+        """Keep the hypothesis that fitted the most frames, then the lowest summed cost over the frames
+        both fitted (one that cannot fit the person, e.g. walking the wrong way, has lost)."""
+        best = self._leader()
         out = self.held[best]
         self.hyps, self.held, self.snaps = [self.hyps[best]], [[]], []
         return out
