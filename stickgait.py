@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from analysis.options import BANDS
 from recorders.base import FanOut
 from recorders.images import ImageSink
 from recorders.poses_csv import read_poses
@@ -29,8 +30,43 @@ from tracker.frontend import FrontEnd, FrontEndParams
 from tracker.silhouette import SilhouetteParams
 from tracker.sources import FrameSource, estimate_background, load_background, open_source
 from tracker.tracking import Tracker, TrackerParams
+from tracker.working_scale import apply_working_scale
 
 DEFAULT_OUT = Path("recordings")
+DAMAGED_INPUT = 3  # exit status: a damaged video, whose frames before the damage were tracked and recorded
+EXIT_STATUS = f"""exit status: 0 done; 2 bad input (a one-line error names the file and the problem);
+{DAMAGED_INPUT} the input video is damaged or cut short: the frames before the damage were processed and
+recorded, and a warning says how many; 130 interrupted (every frame so far is recorded)."""
+
+
+def warn(path: Path | str, problem: str) -> None:
+    """A one-line warning on stderr about an input that was still processed."""
+    print(f"stickgait: warning: {path}: {problem}", file=sys.stderr, flush=True)
+
+
+def damage_status(source: FrameSource, frames: int) -> int:
+    """Warn when the source stopped at damage (it says how many frames were read); the exit status."""
+    if source.damage is None:
+        return 0
+    warn(source.path, f"{source.damage}; the {frames} frames before the damage were processed and kept")
+    return DAMAGED_INPUT
+
+
+def warn_no_person(path: Path, frames: int, lost: int) -> None:
+    """Say so when no frame found a person: the run worked, but there is nothing to measure."""
+    if frames and lost == frames:
+        warn(path, f"no person found: all {frames} frames are lost (is the background an empty view of "
+                   "the scene, and does someone walk through it?)")
+
+
+def make_out_dir(path: Path) -> None:
+    """Create the output folder up front, so an unwritable one is a one-line error before any work."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(path, f"cannot create the output folder ({exc.strerror or exc})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise InputError(path, "the output folder is not writable")
 
 
 def progress(iterable, total: int | None, desc: str):
@@ -54,6 +90,8 @@ def add_input_arguments(p: argparse.ArgumentParser) -> None:
 
 def open_input(args: argparse.Namespace):
     """(source, background) for the input options."""
+    if args.max_frames is not None and args.max_frames < 1:
+        raise InputError(None, f"--max-frames must be at least 1, got {args.max_frames}")
     source = open_source(args.input, args.fps, args.odd_field)
     if args.background is None and source.files and (args.input / "background.png").is_file():
         args.background = args.input / "background.png"  # a rendered scene's own background
@@ -61,7 +99,7 @@ def open_input(args: argparse.Namespace):
         background = load_background(args.background, source)
     else:
         background = estimate_background(source)
-    return source, background
+    return source, apply_working_scale(source, background)  # a tall person: shrink frames to the working size
 
 
 def front_end_params(args: argparse.Namespace, fields: tuple[str, ...] = ("gaussian",)) -> FrontEndParams:
@@ -102,12 +140,17 @@ def recorder_paths(out_dir: Path, name: str, formats: tuple[str, ...]) -> dict[s
     return {f: out_dir / f"{name}{suffix[f]}" for f in formats}
 
 
+LIVE_FLUSH = 3  # frames
+
+
 def open_recorders(paths: dict[str, Path], scale: float, live: dict | None = None) -> FanOut:
     """One recorder per requested format, fanned out; live: RerunRecorder's serve/connect options."""
     from recorders.mcap_sink import McapRecorder
     from recorders.rerun_sink import RerunRecorder
 
-    make = {"rrd": lambda p: RerunRecorder(p, **(live or {})), "mcap": McapRecorder,
+    # Live: send every LIVE_FLUSH frames so the viewer follows the run (files alone: every 30, fewer chunks).
+    live = {**live, "flush_every": LIVE_FLUSH} if live else {}
+    make = {"rrd": lambda p: RerunRecorder(p, **live), "mcap": McapRecorder,
             "csv": lambda p: PosesRecorder(p, scale)}
     recorders = [make[f](p) for f, p in paths.items()]
     for r in recorders:
@@ -179,6 +222,7 @@ def track_source(source: FrameSource, background, params: TrackerParams, paths: 
                 if result.index in waiting:
                     record(result)
             raise
+    stop.check()  # a signal while the files were being closed (e.g. before --serve keeps serving)
     return counts
 
 
@@ -195,6 +239,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     if not formats:
         raise InputError(None, "every recording is switched off (--no-rrd --no-mcap --no-csv)")
     paths = recorder_paths(args.out, name, formats)
+    make_out_dir(args.out)
     direction = {"auto": None, "right": 1, "left": -1}[args.direction]
     live = {}
     if args.serve or args.connect:
@@ -202,16 +247,19 @@ def cmd_track(args: argparse.Namespace) -> int:
             raise InputError(None, "--serve and --connect stream the Rerun recording: drop --no-rrd")
         live = {"serve": (args.grpc_port, args.web_port) if args.serve else None, "connect": args.connect}
     counts = track_source(source, background, params, paths, init, direction, args.max_frames, live)
-    print(f"{sum(counts.values())} frames ({status_summary(counts)}):")
+    n = sum(counts.values())
+    print(f"{n} frames ({status_summary(counts)}):")
     for path in paths.values():
         print(f"  {path}")
+    warn_no_person(args.input, n, counts["lost"])
+    status = damage_status(source, n)
     if args.serve:
         print("still serving the live view (Ctrl-C to stop)", flush=True)
         signal.signal(signal.SIGTERM, signal.default_int_handler)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         while True:
             time.sleep(3600)
-    return 0
+    return status
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
@@ -228,7 +276,11 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     print(f"{args.recording}: {args.recording.stat().st_size / 1e6:.2f} MB, {len(frames)} frames, {span}")
     print(f"  status: {status_summary(statuses)}")
     complete = meta.get("complete", True)
-    print(f"  complete: {'yes' if complete else 'no, ' + '; '.join(str(w.message) for w in caught)}")
+    if complete:
+        print("  complete: yes")
+    else:  # a killed writer: the frames before the damage were read, the warning says why
+        why = "; ".join(str(w.message) for w in caught)
+        print(f"  complete: no: incomplete, {meta.get('frames_read', len(frames))} frames recovered ({why})")
     for key in ("input", "fps", "frame_size", "stickgait_version"):
         if key in meta:
             print(f"  {key}: {meta[key]}")
@@ -286,9 +338,10 @@ def cmd_frontend(args: argparse.Namespace) -> int:
     source, background = open_input(args)
     name = args.name or args.input.stem
     out_dir = args.out / f"{name}_frontend"
+    make_out_dir(out_dir)
     n = run_front_end(source, background, front_end_params(args), out_dir, args.max_frames)
     print(f"{n} frames: front-end products (silhouette, skeleton, sigma, potential) in {out_dir}/")
-    return 0
+    return damage_status(source, n)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -317,14 +370,79 @@ def cmd_demo(args: argparse.Namespace) -> int:
         n = run_front_end(source, background, FrontEndParams(), root / "frontend", None)
         print(f"front-end products of {n} frames (silhouette, skeleton, sigma, potential): "
               f"{root / 'frontend'}/")
+    report = report_of(paths["rrd"], None, None, True)
+    print_report(report)
+    print("open them:")
+    print(f"  {report.paths.html}: in a web browser")
+    print(f"  stickgait view {paths['rrd']}: the Rerun web viewer (the gait-cycle tab uses the "
+          "gait_cycle_pct timeline)")
+    print(f"  {paths['mcap']}: in Foxglove (app.foxglove.dev or the desktop app: Open local file)")
+    return 0
+
+
+def analysis_options(args: argparse.Namespace):
+    """AnalysisOptions from the report options; a bad value is a one-line error."""
+    from analysis.options import AnalysisOptions
+
+    for flag, value, what in (("--height", args.height, "metres"), ("--px-per-m", args.px_per_m, "pixels"),
+                              ("--cutoff", args.cutoff, "Hz")):
+        if value is not None and not value > 0:
+            raise InputError(None, f"{flag} must be a positive number of {what}, got {value:g}")
+    try:
+        return AnalysisOptions(cutoff_hz=args.cutoff, subject_height_m=args.height, px_per_m=args.px_per_m,
+                               normal_band=args.band)
+    except ValueError as exc:
+        raise InputError(None, str(exc)) from None
+
+
+def report_of(recording: Path, out: Path | None, options, update_rrd: bool):
+    """Analyse a recording and write its report (analysis.report.make_report)."""
+    from analysis.report import make_report
+
+    if out is not None:
+        make_out_dir(out if out.is_dir() or str(out).endswith("/") else out.parent)
+    return make_report(recording, out, options, update_rrd)
+
+
+def print_report(result) -> None:
+    """Where each report output went, and the analysis' messages."""
+    p, ga = result.paths, result.analysis
+    q = ga.quality
+    print(f"gait report of {ga.source}: {q.get('frames', 0)} frames, {q.get('cycles_used', 0)} gait cycles "
+          f"used, {q.get('cycles_excluded', 0)} excluded")
+    print(f"  {p.html}  (the report: open in a web browser; self-contained)")
+    print(f"  {p.json}  (every number)")
+    print(f"  {p.figures}/  (the figures as PNG and SVG)")
+    print(f"  {p.contact}  (contact sheet{': ' + result.contact_note if result.contact_note else ''})")
+    if result.rrd is not None:
+        print(f"  {result.rrd}  (gait-cycle curves added on the gait_cycle_pct timeline)")
+    elif result.rrd_note:
+        print(f"  note: {result.rrd_note}")
+    for m in ga.messages:
+        print(f"  note: {m}")
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    import warnings
+
+    options = analysis_options(args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = report_of(args.recording, args.out, options, not args.no_rrd)
+    for w in caught:  # e.g. an incomplete recording read up to its damage: one line each
+        if issubclass(w.category, UserWarning):
+            print(f"stickgait: warning: {w.message}", file=sys.stderr, flush=True)
+    print_report(result)
+    q = result.analysis.quality
+    warn_no_person(args.recording, q.get("frames", 0), q.get("lost", 0))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="stickgait", description=__doc__)
+    parser = argparse.ArgumentParser(prog="stickgait", description=__doc__, epilog=EXIT_STATUS)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("demo", help="render the bundled walking scene and track it")
+    p = sub.add_parser("demo", help="render the bundled walking scene, track it and write its gait report")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: recordings/)")
     p.add_argument("--images", action="store_true", help="also write the front-end products as images")
     p.set_defaults(func=cmd_demo)
@@ -354,6 +472,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("inspect", help="frames, time span, status counts and completeness of a recording")
     p.add_argument("recording", type=Path, help=".mcap, .rrd or .poses.csv")
     p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("report", help="gait report of a recording: HTML page, JSON, figures, contact sheet")
+    p.add_argument("recording", type=Path, help=".mcap, .rrd or .poses.csv")
+    p.add_argument("--out", type=Path, help="the HTML file (default: <name>.report.html beside the "
+                   "recording; the JSON, figures and contact sheet go beside it)")
+    scale = p.add_mutually_exclusive_group()
+    scale.add_argument("--height", type=float, metavar="M", help="subject's standing height in metres: "
+                       "stride length and speed in metres")
+    scale.add_argument("--px-per-m", type=float, metavar="S", help="pixels per metre in the walking plane")
+    p.add_argument("--band", default="auto", choices=("auto", *BANDS),
+                   help="speed band of the normal reference (Schwartz 2008; default: chosen from the gait)")
+    p.add_argument("--cutoff", type=float, default=6.0, metavar="HZ",
+                   help="low-pass cut-off of the angles and nodes (default 6 Hz)")
+    p.add_argument("--no-rrd", action="store_true", help="do not add the gait-cycle curves to the run's .rrd")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("view", help="serve a recording to the Rerun web viewer on this machine")
     p.add_argument("recording", type=Path, help=".rrd or .mcap")
