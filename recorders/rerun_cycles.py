@@ -42,10 +42,14 @@ class CycleSeries:
     width: float = 2.0
 
 
-def cycle_blueprint() -> rrb.Blueprint:
-    """The run's layout (rerun_sink.blueprint) with a gait-cycle tab beside it."""
-    view = rrb.TimeSeriesView(name=f"gait cycle (timeline {TIMELINE})", origin=ROOT)
-    return rrb.Blueprint(rrb.Tabs(blueprint().root_container, view, name="stickgait"), collapse_panels=True)
+def cycle_blueprint(series: list[CycleSeries] | None = None) -> rrb.Blueprint:
+    """The run's layout (rerun_sink.blueprint) with a gait-cycle tab beside it: one plot per angle
+    (/gait_cycle/<angle>/…: both legs' mean ± SD and the normal band), as in the report."""
+    angles = list(dict.fromkeys(s.entity[len(ROOT) + 1:].split("/")[0] for s in series or []))
+    views = [rrb.TimeSeriesView(name=a, origin=ROOT, contents=f"{ROOT}/{a}/**") for a in angles] or [
+        rrb.TimeSeriesView(name="gait cycle", origin=ROOT)]
+    tab = rrb.Grid(*views, name=f"gait cycle (pick timeline {TIMELINE} below)")
+    return rrb.Blueprint(rrb.Tabs(blueprint().root_container, tab, name="stickgait"), collapse_panels=True)
 
 
 def log_series(rec: rr.RecordingStream, series: list[CycleSeries]) -> None:
@@ -87,7 +91,7 @@ def merge_cycle_series(rrd: str | Path, series: list[CycleSeries]) -> None:
         rec = rr.RecordingStream(entry.application_id, recording_id=entry.recording_id, send_properties=False)
         rec.set_log_time_enabled(False)
         rec.set_log_tick_enabled(False)
-        rec.save(tmp, default_blueprint=cycle_blueprint())
+        rec.save(tmp, default_blueprint=cycle_blueprint(series))
         for k, chunk in enumerate(store.stream().filter(content=["/**", f"-{ROOT}/**"])):
             rec.send_chunks(chunk)
             if k % FLUSH_EVERY == FLUSH_EVERY - 1:

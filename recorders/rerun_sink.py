@@ -34,7 +34,17 @@ PREDICTED_CLASS, FITTED_CLASS, SILHOUETTE_CLASS, SKELETON_CLASS = 1, 2, 3, 4
 SIGMA_COLUMNS, POTENTIAL_COLUMNS, DP_COLUMNS = (depth_columns(c) for c in ("viridis", "turbo", "inferno"))
 PREDICTED_COLUMNS = keypoints_columns(PREDICTED_CLASS, 1.5)
 FITTED_COLUMNS = keypoints_columns(FITTED_CLASS, 2.0)
-CLINICAL_VIEW = ("hip_flex_a", "hip_flex_b", "knee_flex_a", "knee_flex_b", "trunk_tilt")
+PREDICTED_RGB, FITTED_RGB = (255, 200, 0), (0, 220, 255)
+
+
+# Limb colours of the gait report (analysis/plots.py): a blue, b orange, the rest dark grey.
+LIMB_RGB = {"a": (0, 114, 178), "b": (213, 94, 0)}
+BODY_RGB = (90, 90, 90)
+
+
+def series_colour(angle: str) -> tuple[int, int, int]:
+    """An angle's line colour by its limb (name ending _a / _b); fitted and predicted differ in width."""
+    return LIMB_RGB.get(angle[-1], BODY_RGB) if angle[-2:-1] == "_" else BODY_RGB
 
 
 def annotation_context() -> rr.AnnotationContext:
@@ -42,38 +52,49 @@ def annotation_context() -> rr.AnnotationContext:
     keypoints = [rr.AnnotationInfo(id=i, label=n) for i, n in enumerate(figure.NODE_NAMES)]
     sticks = {"keypoint_annotations": keypoints, "keypoint_connections": figure.STICKS}
     return rr.AnnotationContext([
+        # Class 0 is the masks' background: transparent, or it would paint over the frame and the skeleton.
+        rr.AnnotationInfo(id=0, label="background", color=(0, 0, 0, 0)),
         rr.ClassDescription(info=rr.AnnotationInfo(id=PREDICTED_CLASS, label="predicted",
-                                                   color=(255, 200, 0)), **sticks),
-        rr.ClassDescription(info=rr.AnnotationInfo(id=FITTED_CLASS, label="fitted", color=(0, 220, 255)),
+                                                   color=PREDICTED_RGB), **sticks),
+        rr.ClassDescription(info=rr.AnnotationInfo(id=FITTED_CLASS, label="fitted", color=FITTED_RGB),
                             **sticks),
-        rr.AnnotationInfo(id=SILHOUETTE_CLASS, label="silhouette", color=(90, 90, 160)),
-        rr.AnnotationInfo(id=SKELETON_CLASS, label="skeleton", color=(255, 255, 255)),
+        rr.AnnotationInfo(id=SILHOUETTE_CLASS, label="silhouette", color=(90, 90, 160, 150)),
+        rr.AnnotationInfo(id=SKELETON_CLASS, label="skeleton", color=(230, 30, 30)),  # shows through
     ])
 
 
+def angle_view(name: str, angles: tuple[str, ...]) -> rrb.TimeSeriesView:
+    """`angles`, fitted vs predicted (their SeriesLines names and widths tell them apart)."""
+    return rrb.TimeSeriesView(name=name, origin="/angles", contents=[f"/angles/{n}/**" for n in angles])
+
+
 def blueprint() -> rrb.Blueprint:
-    """Frame + sticks, masks, fields and DP tables on the left; angles, status/energy and log on the right."""
+    """Frame + sticks, masks, fields and DP tables on the left; angles, status/energy and log on the right.
+
+    One plot per joint (legs a and b, fitted vs predicted: four series), not all ten in one plot, which
+    cannot be read. Keypoint labels are off (hovering shows them): eleven labels hide the figure. Every
+    view costs ~5 KB at the start of the .rrd (tests/test_recorders.py's 30 % cut of a 16-frame file leaves
+    almost no room): views are unnamed where the origin's last part names them."""
     images = rrb.Grid(
-        rrb.Spatial2DView(name="frame + sticks", origin="/video",
-                          contents=[names.FRAME, "/video/stick/**"]),
+        rrb.Spatial2DView(name="frame + sticks", origin="/video", contents=[names.FRAME, "/video/stick/**"],
+                          defaults=[rr.Points2D.from_fields(show_labels=False)]),
         rrb.Spatial2DView(name="silhouette + skeleton", origin="/video",
                           contents=[names.SILHOUETTE, names.SKELETON]),
         rrb.Spatial2DView(name="σ", origin=names.SIGMA),
-        rrb.Spatial2DView(name="potential", origin=names.POTENTIAL),
+        rrb.Spatial2DView(origin=names.POTENTIAL),
+        name="frame, masks, fields",
     )
-    dp = rrb.Grid(*(rrb.Spatial2DView(name=n, origin=names.dp(i)) for i, n in enumerate(figure.NODE_NAMES)),
+    dp = rrb.Grid(*(rrb.Spatial2DView(origin=names.dp(i)) for i in range(len(figure.NODE_NAMES))),
                   name="DP cost tables")
-    clinical = rrb.TimeSeriesView(name="clinical angles (predicted vs fitted)", origin="/angles",
-                                  contents=[f"/angles/{n}/**" for n in CLINICAL_VIEW])
-    sticks = rrb.TimeSeriesView(name="stick angles α", origin="/angles",
-                                contents=[f"/angles/{n}/**" for n in figure.STICK_NAMES])
+    joints = [angle_view("hip flexion", ("hip_flex_a", "hip_flex_b")),
+              angle_view("knee flexion", ("knee_flex_a", "knee_flex_b")),
+              angle_view("trunk tilt", ("trunk_tilt",))]
     track = rrb.TimeSeriesView(name="status / energy", origin="/track")
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Tabs(images, dp),
-            rrb.Vertical(rrb.Tabs(clinical, sticks), track, rrb.TextLogView(origin=names.LOG),
-                         row_shares=[3, 1, 1]),
-            column_shares=[3, 2],
+            rrb.Vertical(*joints, track, rrb.TextLogView(origin=names.LOG), row_shares=[3, 3, 2, 2, 2]),
+            column_shares=[3, 2], name="tracking",
         ),
         collapse_panels=True,
     )
@@ -117,16 +138,18 @@ class RerunRecorder(Recorder):
         self.pending = PendingColumns()
         self._last: tuple[int, float] | None = None  # frame and time of the last row written
         self._closed = False
+        self._start_text: str | None = None
         self._static()
 
     def _static(self) -> None:
         rec = self.rec
         rec.log("/video", annotation_context(), static=True)
         for name in names.ANGLE_NAMES:
-            rec.log(names.angle(name, "fitted"), rr.SeriesLines(names=f"{name} fitted", widths=2),
-                    static=True)
-            rec.log(names.angle(name, "predicted"), rr.SeriesLines(names=f"{name} predicted", widths=1),
-                    static=True)
+            colour = series_colour(name)
+            rec.log(names.angle(name, "fitted"), rr.SeriesLines(names=f"{name} fitted", widths=2.5,
+                                                                 colors=[colour]), static=True)
+            rec.log(names.angle(name, "predicted"), rr.SeriesLines(names=f"{name} predicted", widths=1,
+                                                                   colors=[colour]), static=True)
         rec.log(names.STATUS, rr.SeriesPoints(names="status (0 ok, 1 low, 2 lost)", marker_sizes=2),
                 static=True)
         rec.log(names.ENERGY, rr.SeriesLines(names="energy"), static=True)
@@ -134,12 +157,18 @@ class RerunRecorder(Recorder):
     def begin(self, meta: dict[str, Any]) -> None:
         """Store the run metadata as static JSON text at /meta."""
         self.rec.log(names.META, rr.TextDocument(dumps(meta)), static=True)
-        self.rec.log(names.LOG, rr.TextLog(f"run started: {meta.get('input', '?')}", level="INFO"))
+        # Logged at the first frame's time: a line without time would be static, and a static row hides
+        # every temporal row of its entity in the viewer.
+        self._start_text = f"run started: {meta.get('input', '?')}"
+        self.rec.flush()  # metadata and layout first in the file, before any frame of a killed run
 
     def write(self, result: FrameResult, frame: np.ndarray) -> None:
         """Queue every product of one frame; every `flush_every` frames they go to the file as chunks."""
         front, i, t = result.front, result.index, result.time_s
         add = self.pending.add
+        if self._start_text is not None:
+            add(names.LOG, text_log_columns, i, t, (self._start_text, "INFO"))
+            self._start_text = None
         add(names.FRAME, jpeg_columns, i, t, jpeg(frame, self.jpeg_quality))
         masks = ((names.SILHOUETTE, front.silhouette, SILHOUETTE_CLASS), (names.SKELETON, front.skeleton,
                                                                            SKELETON_CLASS))
@@ -189,7 +218,8 @@ class RerunRecorder(Recorder):
         text = f"run finished: {self.frames} frames"
         if self._last is not None:  # at the last frame's time, like every frame's log line
             self.pending.add(names.LOG, text_log_columns, *self._last, (text, "INFO"))
-        else:
-            self.rec.log(names.LOG, rr.TextLog(text, level="INFO"))
+        else:  # no frame: the run's only lines, static is harmless
+            for line in filter(None, (self._start_text, text)):
+                self.rec.log(names.LOG, rr.TextLog(line, level="INFO"), static=True)
         self.flush()
         self.rec.disconnect()

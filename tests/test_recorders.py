@@ -123,6 +123,19 @@ def test_tables_are_in_input_pixels_at_a_working_scale(run, tmp_path):
         assert_table_equal(table, want)
 
 
+def test_rrd_log_lines_are_on_the_frame_timeline(run):
+    """Every /log line, the run's first and last included, is temporal: one static row would hide all
+    of them in the viewer's log view."""
+    from recorders.rrd_reader import entity_columns, open_store
+    _, results, out = run
+    store = open_store(path_of(out, "rrd"))
+    assert not any(True for _ in store.stream().filter(content="/log", is_static=True))
+    log = entity_columns(store, "/log", "TextLog:text")["/log"]
+    texts = [v[0] for v in log["values"].to_pylist()]
+    assert texts[0].startswith("run started") and texts[-1] == f"run finished: {len(results)} frames"
+    assert len(texts) == len(results) + 2 and log["frame"][0] == 0
+
+
 @pytest.mark.parametrize("fmt", ("mcap", "rrd"))
 def test_run_metadata_comes_back(run, fmt):
     _, results, out = run
