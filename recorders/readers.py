@@ -9,6 +9,7 @@ readable recording raises InputError.
 
 from __future__ import annotations
 
+import importlib
 import json
 import warnings
 from collections.abc import Iterable
@@ -71,27 +72,18 @@ def in_input_pixels(table: dict[str, np.ndarray], meta: dict[str, Any]) -> tuple
 def read_field(path: str | Path, name: str, frame: int) -> np.ndarray:
     """One logged image or field of one frame: 'frame' (BGR uint8), 'silhouette'/'skeleton' (bool),
     'sigma'/'potential' (float32; float16 precision from a .rrd), or a DP table '/dp/<node>' (float64)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such recording")
-    k, entity = kind(path), names.field_name(name)
-    if k == "csv":
-        raise InputError(path, "a poses table holds no images or fields")
-    try:
-        if k == "mcap":
-            from .mcap_reader import read_mcap_field
-            return read_mcap_field(path, entity, frame)
-        from .rrd_reader import read_rrd_field
-        return read_rrd_field(path, entity, frame)
-    except InputError:
-        raise
-    except Exception as e:  # noqa: BLE001
-        raise InputError(path, f"damaged or not a .{k} recording ({type(e).__name__}: {one_line(e)})") from e
+    return read_images(path, name, "field", frame)
 
 
 def read_fields(path: str | Path, name: str, frames: Iterable[int]) -> dict[int, np.ndarray]:
     """frame → the field `name` (as read_field gives it) for each of `frames` the recording holds, read in
     one pass that decodes only those frames; frames it lacks are absent from the dict."""
+    return read_images(path, name, "fields", frames)
+
+
+def read_images(path: str | Path, name: str, what: str, frames: Any) -> Any:
+    """read_<kind>_<what>(path, entity, frames) of mcap_reader / rrd_reader (imported only for its kind);
+    a missing, foreign or damaged file is an InputError."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such recording")
@@ -99,14 +91,11 @@ def read_fields(path: str | Path, name: str, frames: Iterable[int]) -> dict[int,
     if k == "csv":
         raise InputError(path, "a poses table holds no images or fields")
     try:
-        if k == "mcap":
-            from .mcap_reader import read_mcap_fields
-            return read_mcap_fields(path, entity, frames)
-        from .rrd_reader import read_rrd_fields
-        return read_rrd_fields(path, entity, frames)
+        reader = importlib.import_module(f".{k}_reader", __package__)
+        return getattr(reader, f"read_{k}_{what}")(path, entity, frames)
     except InputError:
         raise
-    except Exception as e:  # noqa: BLE001
+    except Exception as e:  # noqa: BLE001 - any decoding failure is a damaged file to the user
         raise InputError(path, f"damaged or not a .{k} recording ({type(e).__name__}: {one_line(e)})") from e
 
 

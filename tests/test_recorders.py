@@ -234,16 +234,22 @@ def test_rrd_chunks_follow_the_frames_not_the_clock(run, tmp_path):
     assert_table_equal(table, expected_table(results), n)
 
 
-def test_truncated_mcap_yields_the_frames_of_complete_chunks(run, tmp_path):
-    scene, results, _ = run
-    out = tmp_path / "cut"
-    with McapRecorder(out.with_suffix(".mcap"), flush_every=4) as rec:
+def cut_mcap(results, frames, tmp_path: Path) -> Path:
+    """An .mcap of the run in chunks of 4 frames, cut at 60 % of its bytes (as a killed run leaves it)."""
+    out = tmp_path / "cut.mcap"
+    with McapRecorder(out, flush_every=4) as rec:
         rec.begin(meta_of(results))
-        for r, f in zip(results, scene.frames, strict=True):
+        for r, f in zip(results, frames, strict=True):
             rec.write(r, f)
-    data = out.with_suffix(".mcap").read_bytes()
+    data = out.read_bytes()
     cut = tmp_path / "cut_short.mcap"
     cut.write_bytes(data[: len(data) * 6 // 10])
+    return cut
+
+
+def test_truncated_mcap_yields_the_frames_of_complete_chunks(run, tmp_path):
+    scene, results, _ = run
+    cut = cut_mcap(results, scene.frames, tmp_path)
     with pytest.warns(RecoveredWarning, match=r"recovered \d+ frames"):
         table, meta = read_recording(cut)
     n = len(table["frame"])
@@ -374,14 +380,7 @@ def test_mcap_read_fields_decompresses_only_the_chunks_of_the_wanted_frames(run,
 
 def test_read_fields_of_a_truncated_mcap_gives_the_recovered_frames(run, tmp_path):
     scene, results, _ = run
-    out = tmp_path / "cut"
-    with McapRecorder(out.with_suffix(".mcap"), flush_every=4) as rec:
-        rec.begin(meta_of(results))
-        for r, f in zip(results, scene.frames, strict=True):
-            rec.write(r, f)
-    data = out.with_suffix(".mcap").read_bytes()
-    cut = tmp_path / "cut_short.mcap"
-    cut.write_bytes(data[: len(data) * 6 // 10])
+    cut = cut_mcap(results, scene.frames, tmp_path)
     with pytest.warns(RecoveredWarning):
         n = len(read_recording(cut)[0]["frame"])
     got = read_fields(cut, "sigma", range(N_FRAMES))
