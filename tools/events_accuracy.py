@@ -141,17 +141,8 @@ def bench(frames: int) -> None:
     params = SceneParams(n_frames=frames)
     t = np.arange(frames) / params.fps
     pts, _ = scene_mod.image_points(params, t)
-    nodes = scene_mod.node_array(pts)
-    alpha = figure.angles_from_nodes(nodes, params.direction)
-    clinical = figure.clinical_angles(alpha)
-    table = {"frame": np.arange(frames, dtype=float), "time_s": t, "status": np.array(["ok"] * frames),
-             "energy": np.zeros(frames)}
-    for i in range(figure.N_NODES):
-        table[f"x{i}"], table[f"y{i}"] = nodes[:, i, 0], nodes[:, i, 1]
-    for j in range(figure.N_STICKS):
-        table[f"alpha{j}"] = alpha[:, j]
-    for j, name in enumerate(figure.CLINICAL_NAMES):
-        table[name] = clinical[:, j]
+    table = scene_mod.pose_columns(scene_mod.node_array(pts), params.direction, params.fps)
+    table.update(status=np.array(["ok"] * frames), energy=np.zeros(frames))
     t0 = time.perf_counter()
     ga = analyse_table({c: table[c] for c in figure.POSE_COLUMNS}, {"fps": params.fps})
     t1 = time.perf_counter()

@@ -505,19 +505,25 @@ def finish(params: SceneParams, frame: np.ndarray, i: int, rng: np.random.Genera
 
 # ---------------------------------------------------------------- the scene
 
+def pose_columns(nodes: np.ndarray, direction: int, fps: float) -> dict[str, np.ndarray]:
+    """frame, time_s, node, α and clinical columns (figure.POSE_COLUMNS naming) of (n, 11, 2) nodes."""
+    n = len(nodes)
+    alpha = figure.angles_from_nodes(nodes, direction)
+    clinical = figure.clinical_angles(alpha)
+    out: dict[str, np.ndarray] = {"frame": np.arange(n), "time_s": np.arange(n) / fps}
+    for i in range(figure.N_NODES):
+        out[f"x{i}"], out[f"y{i}"] = nodes[:, i, 0], nodes[:, i, 1]
+    for j in range(figure.N_STICKS):
+        out[f"alpha{j}"] = alpha[:, j]
+    for j, name in enumerate(figure.CLINICAL_NAMES):
+        out[name] = clinical[:, j]
+    return out
+
+
 def truth_table(params: SceneParams, nodes: np.ndarray, phase: np.ndarray, contact: np.ndarray,
                 overlap: np.ndarray) -> dict[str, np.ndarray]:
     """Per-frame ground truth columns (figure.POSE_COLUMNS naming plus the scene's own columns)."""
-    n = len(nodes)
-    alpha = figure.angles_from_nodes(nodes, params.direction)
-    clinical = figure.clinical_angles(alpha)
-    truth: dict[str, np.ndarray] = {"frame": np.arange(n), "time_s": np.arange(n) / params.fps}
-    for i in range(figure.N_NODES):
-        truth[f"x{i}"], truth[f"y{i}"] = nodes[:, i, 0], nodes[:, i, 1]
-    for j in range(figure.N_STICKS):
-        truth[f"alpha{j}"] = alpha[:, j]
-    for j, name in enumerate(figure.CLINICAL_NAMES):
-        truth[name] = clinical[:, j]
+    truth = pose_columns(nodes, params.direction, params.fps)
     truth["phase_a"] = phase
     truth["contact_a"], truth["contact_b"] = contact[:, 0].astype(int), contact[:, 1].astype(int)
     truth["legs_overlap"] = (overlap > 0).astype(int)
