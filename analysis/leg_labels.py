@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from tracker.leg_identity import NODE_SWAP
+
 from .events import leg_signal
 
 VELOCITY_S = 0.05  # s over which the velocities before and after a crossing are taken (≪ a swing)
-NODE_SWAP = np.array([0, 1, 2, 3, 4, 5, 6, 8, 7, 10, 9])
 ANGLE_SWAP = {"hip_flex_a": "hip_flex_b", "hip_flex_b": "hip_flex_a", "knee_flex_a": "knee_flex_b",
               "knee_flex_b": "knee_flex_a"}
 
