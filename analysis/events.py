@@ -1,9 +1,9 @@
 """Gait events from kinematics (Zeni et al. 2008, Gait & Posture 27:710–714).
 
 Per leg, s(t) = d · (x_ankle − x_hip): the ankle's horizontal position relative to the hip along the
-walking direction d. Heel strike is a maximum of s (foot most anterior), toe off a minimum (most
-posterior). Being relative to the hip, s looks the same overground and on a treadmill, and d makes it
-the same for both directions. Extrema are accepted only if
+walking direction d. A heel strike is found at a maximum of s (foot most anterior; timed earlier,
+below), a toe off at a minimum (most posterior). Being relative to the hip, s looks the same
+overground and on a treadmill, and d makes it the same for both directions. Extrema are accepted only if
 
 * they are at least half the signal's dominant period apart from the previous extremum of the same
   kind (two heel strikes of one leg cannot be closer than half a stride) — the period is measured on
@@ -14,6 +14,19 @@ the same for both directions. Extrema are accepted only if
 
 Extrema in the first or last sample of a stretch are never taken (the true one may lie outside it).
 The time of an extremum is refined to a fraction of a frame by a parabola through its three samples.
+
+Zeni's heel strike lags the heel's contact with the floor: the ankle still swings forward relative to
+the hip for a few per cent of the stride after the heel is down (4.6 % in the mocap trial of
+tracker/gait_motion.py, 6.6 % in the rendered scenes; `python tools/events_accuracy.py --mocap`). The
+ankle's vertical motion shows contact alike in both: its terminal-swing descent slows to half its
+peak speed a constant share of the stride before the heel is down (CONTACT_AFTER_DESCENT, measured on
+the mocap markers; the scenes agree to 0.2 %). A tracked ankle descends by a few integer pixels, so
+one strike's descent is far noisier than its Zeni maximum: each heel strike is its Zeni maximum less
+the leg's lag, the recording's mean descent-measured lag weighed against the mocap's (ZENI_LAG) by
+their uncertainties. LAG_SPREAD, the prior's, is 2 % of the stride (≈ 20 ms): the order of the
+between-walker spread of kinematic heel-strike offsets (Zeni et al. report 94–98 % of events within
+1–2 frames at 60 Hz) and the difference between the two walkers at hand (the mocap and the scenes'
+motion). On exact trajectories the strikes agree, their spread is ~0 and the measurement rules.
 """
 
 from __future__ import annotations
@@ -27,6 +40,11 @@ from .gaps import runs
 
 MIN_SEPARATION = 0.5  # of the dominant period, between two extrema of one kind
 MIN_PROMINENCE = 0.25  # of the robust peak-to-peak range
+DESCENT_WINDOW = 0.3  # of the period: the terminal-swing descent is sought this far before Zeni's strike
+DESCENT_FRACTION = 0.5  # the descent has "ended" when its speed is down to this share of its peak
+CONTACT_AFTER_DESCENT = 0.052  # of the period, from that instant to heel contact (mocap: 4 strikes, 4.8–5.7%)
+ZENI_LAG = 0.046  # of the period, Zeni's heel strike after the heel contact (mocap: 4 strikes, 3.6–5.5%)
+LAG_SPREAD = 0.02  # of the period, how far one walker's Zeni lag may lie from ZENI_LAG (see the docstring)
 
 
 @dataclass
@@ -35,7 +53,7 @@ class Event:
 
     leg: str  # "a" (nodes 7/9) or "b" (nodes 8/10)
     kind: str  # "heel_strike" | "toe_off"
-    frame: int  # frame index (the recording's `frame` column) of the extremum's sample
+    frame: int  # frame index (the recording's `frame` column) of the sample nearest the event
     time_s: float  # refined time: (frame + sub-frame offset) / fps
 
 
@@ -110,11 +128,69 @@ def leg_signal(nodes: np.ndarray, leg: str, d: int) -> np.ndarray:
     return d * (nodes[:, ankle, 0] - nodes[:, 6, 0])
 
 
-def detect(nodes: np.ndarray, frame: np.ndarray, fps: float, d: int) -> list[Event]:
-    """Heel strikes and toe offs of both legs from filtered nodes (n, 11, 2) on a dense frame grid."""
-    events = []
+def descent_end(height: np.ndarray, i: int, period: float) -> float | None:
+    """Sample (fractional) before sample i where the ankle's descent has slowed to DESCENT_FRACTION of
+    its peak speed, the peak sought in the DESCENT_WINDOW before i (cut at a gap or the start); None when
+    no peak of the descent lies inside that window."""
+    lo = i
+    while lo > 0 and lo > i - DESCENT_WINDOW * period and np.isfinite(height[lo - 1]):
+        lo -= 1
+    if i >= len(height) or not np.isfinite(height[i]):
+        return None
+    v = np.diff(height[lo: i + 1])  # v[k]: speed between samples lo + k and lo + k + 1
+    if len(v) < 3:
+        return None
+    k = int(np.argmin(v))
+    if k == 0 or v[k] >= 0:  # the peak may lie before the window
+        return None
+    level = DESCENT_FRACTION * v[k]
+    after = np.flatnonzero(v[k:] >= level)
+    if not len(after):
+        return None
+    j = k + int(after[0])  # v[j - 1] < level <= v[j]
+    return lo + j - 0.5 + (level - v[j - 1]) / (v[j] - v[j - 1])
+
+
+def strike_lags(found: list[tuple], nodes: np.ndarray) -> dict[str, float]:
+    """Zeni's lag behind heel contact (share of the period) per leg: the mean over the leg's strikes of
+    (Zeni's maximum − the descent's end − CONTACT_AFTER_DESCENT), drawn toward ZENI_LAG by
+    inverse-variance weighting (the walker's own lag is known to ±LAG_SPREAD before any measurement,
+    the mean of n noisy strikes to ±SD/√n); ZENI_LAG with fewer than two readable strikes."""
+    lags: dict[str, list[float]] = {"a": [], "b": []}
+    for leg, kind, i, refined, period in found:
+        if kind == "heel_strike" and period:
+            end = descent_end(-nodes[:, 9 if leg == "a" else 10, 1], i, period)  # image y points down
+            if end is not None:
+                lags[leg].append((refined - end) / period - CONTACT_AFTER_DESCENT)
+    out = {}
+    for leg, x in lags.items():
+        if len(x) < 2:
+            out[leg] = ZENI_LAG
+            continue
+        var = float(np.var(x, ddof=1)) / len(x)
+        w = LAG_SPREAD**2 / (LAG_SPREAD**2 + var)
+        out[leg] = w * float(np.mean(x)) + (1 - w) * ZENI_LAG
+    return out
+
+
+def detect(nodes: np.ndarray, frame: np.ndarray, fps: float, d: int, descent: bool = True) -> list[Event]:
+    """Heel strikes and toe offs of both legs from filtered nodes (n, 11, 2) on a dense frame grid
+    (descent=False: Zeni's heel strikes as they are, for comparison).
+
+    Each heel strike is Zeni's maximum less the leg's lag (strike_lags); one that this moves before the
+    recording's first frame is dropped."""
+    found = []  # (leg, kind, sample, refined sample, period)
     for leg in "ab":
         s = leg_signal(nodes, leg, d)
-        for i, refined, kind in extrema(s, dominant_period(s)):
-            events.append(Event(leg, kind, int(frame[i]), float((frame[0] + refined) / fps)))
+        period = dominant_period(s)
+        found += [(leg, kind, i, refined, period) for i, refined, kind in extrema(s, period)]
+    lag = strike_lags(found, nodes) if descent else {}
+    events, n = [], len(frame)
+    for leg, kind, i, refined, period in found:
+        if kind == "heel_strike" and descent and period:
+            refined -= lag[leg] * period
+            if refined < 0:
+                continue
+            i = min(int(round(refined)), n - 1)
+        events.append(Event(leg, kind, int(frame[i]), float((frame[0] + refined) / fps)))
     return sorted(events, key=lambda e: (e.time_s, e.leg))

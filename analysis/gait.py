@@ -15,7 +15,7 @@ A recording with no complete cycle gives empty cycles, NaN parameters and a mess
 Interface notes (agreed interface kept; additions only): `analyse_table(table, meta, source, options)`
 analyses a table already in memory (a scene's truth); `GaitAnalysis.parameter(name)`; `status` may be
 "missing" on the dense frame grid and `quality` counts it; `time_s` is frame / fps; `Event.frame` is
-the frame of the extremum's sample, `Event.time_s` its sub-frame time; `nodes` and `raw_angles` have
+the frame of the sample nearest the event, `Event.time_s` its sub-frame time; `nodes` and `raw_angles` have
 the legs relabelled where the tracker swapped them (a message says from which frames).
 """
 
@@ -181,12 +181,16 @@ def leg_length(nodes: np.ndarray, leg: str, good: np.ndarray) -> float:
 
 
 def excursion(used: dict[str, list[Cycle]], nodes: np.ndarray, d: int, good: np.ndarray) -> float:
-    """Mean over cycles of the ankle−hip excursion from heel strike to toe off, in leg lengths."""
+    """Mean over cycles of the ankle−hip excursion from its most anterior point (just after heel strike:
+    events.py times the strike before Zeni's maximum) to its most posterior (toe off), in leg lengths."""
     values = []
     for leg, cycles in used.items():
         s = leg_signal(nodes, leg, d)
         length = leg_length(nodes, leg, good)
-        values += [(s[c.row0] - s[int(np.argmin(s[c.row0: c.row1 + 1])) + c.row0]) / length for c in cycles]
+        for c in cycles:
+            seg = s[c.row0: c.row1 + 1]
+            back = int(np.argmin(seg))
+            values.append((np.max(seg[: back + 1]) - seg[back]) / length)
     return float(np.mean(values)) if values else float("nan")
 
 

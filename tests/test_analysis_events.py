@@ -1,26 +1,35 @@
-"""Gait events and parameters on the TRUE trajectories of short rendered scenes (no tracking error).
+"""Gait events and parameters on the TRUE trajectories of short rendered scenes (no tracking error),
+and the detector on the real marker trial the scenes' motion came from.
 
-Two references: the embedded motion's own heel strike (gait phase 0: tracker/gait_motion.py put it at
-the mocap trial's Zeni heel strike, so our detector should find it to a fraction of a frame: the
-parabolic refinement of a peak sampled at 30 fps is good to ~0.1 frame), and the scene's physical
-events (heel reaches / toe leaves the rendered ground). Against the physical ones the ankle-based
-Zeni events are systematically late by a constant share of the cycle in these scenes (heel strike
-≈ 6.4 %, toe off ≈ 2.9 %: the rendered heel lands when the swing dorsiflexion bump ends, before the
-ankle's most anterior point), so those checks use that bias plus one frame.
+Three references: the embedded motion's own heel strike (gait phase 0: tracker/gait_motion.py put it
+at the mocap trial's Zeni heel strike, so Zeni's maxima alone find it to a fraction of a frame: the
+parabolic refinement of a peak sampled at 30 fps is good to ~0.1 frame); the scene's physical events
+(heel reaches / toe leaves the rendered ground), which the detector's heel strikes (timed from the
+ankle's descent, analysis/events.py) must hit while Zeni's lag them by ≈ 6.6 % of the cycle; and the
+mocap trial's marker events (tools/events_accuracy.py --mocap), on which Zeni's heel strikes lag by
+≈ 4.7 %. Toe off keeps Zeni's ankle-based estimate: on the mocap it is unbiased, in the scenes it comes
+TO_BIAS of the cycle after the rendered toe leaves the ground (the scene's toe rises a little early).
 """
 
 from __future__ import annotations
+
+import importlib.util
 
 import numpy as np
 import pytest
 
 pytest.importorskip("scipy")
 
-from analysis.gait import AnalysisOptions, analyse_table  # noqa: E402
-from analysis.scene_truth import true_parameters, truth_table  # noqa: E402
-from tracker.scene import SceneParams, render_scene  # noqa: E402
+from conftest import ROOT, shared_data  # noqa: E402
 
-HS_BIAS, TO_BIAS = 0.064, 0.029  # of the stride: measured by tools/events_accuracy.py, see the docstring
+from analysis.events import ZENI_LAG, detect  # noqa: E402
+from analysis.gait import AnalysisOptions, analyse_table  # noqa: E402
+from analysis.lowpass import design, filtfilt_segments  # noqa: E402
+from analysis.scene_truth import true_parameters, truth_table  # noqa: E402
+from tracker import figure  # noqa: E402
+from tracker.scene import SceneParams, pose_columns, render_scene  # noqa: E402
+
+TO_BIAS = 0.029  # of the stride: measured by tools/events_accuracy.py, see the docstring
 VARIANTS = [("treadmill", 1, 100.0), ("treadmill", -1, 120.0), ("overground", 1, 120.0),
             ("overground", -1, 100.0)]
 
@@ -48,11 +57,12 @@ def test_direction_comes_from_the_figure(case):
     assert not [m for m in ga.messages if "direction" in m]
 
 
-def test_heel_strikes_are_the_motions_own_to_a_tenth_of_a_frame(case):
-    scene, ga = case
+def test_zeni_maxima_are_the_motions_own_heel_strikes_to_a_tenth_of_a_frame(case):
+    scene, _ = case
     p = scene.params
+    zeni = detect(scene.nodes, np.arange(p.n_frames), p.fps, p.direction, descent=False)
     for leg in "ab":
-        found = np.array([e.time_s for e in ga.events if e.leg == leg and e.kind == "heel_strike"])
+        found = np.array([e.time_s for e in zeni if e.leg == leg and e.kind == "heel_strike"])
         true = motion_strikes(p, leg)
         inner = true[(true > 3 / p.fps) & (true < (p.n_frames - 4) / p.fps)]  # an extremum needs both sides
         assert len(inner) >= 1
@@ -61,20 +71,85 @@ def test_heel_strikes_are_the_motions_own_to_a_tenth_of_a_frame(case):
         assert len(found) <= len(true)  # nothing spurious
 
 
-def test_events_against_the_physical_ones_carry_only_the_known_bias(case):
+def test_events_against_the_physical_ones(case):
+    """Heel strikes on the physical ones (Zeni's would be ~2-2.5 frames late here), toe offs with the
+    known bias."""
     scene, ga = case
     p = scene.params
     frames = p.stride_s * p.fps
-    n_true = 0
+    n_true = {"heel_strike": 0, "toe_off": 0}
     for leg, kind, _, t in scene.events:
         if not 3 / p.fps < t < (p.n_frames - 4) / p.fps:
             continue
-        n_true += 1
+        n_true[kind] += 1
         found = [e.time_s for e in ga.events if e.leg == leg and e.kind == kind]
-        bias = (HS_BIAS if kind == "heel_strike" else TO_BIAS) * frames
-        err = min(((f - t) * p.fps for f in found), key=lambda x: abs(x - bias))
-        assert abs(err - bias) < 1.0, (leg, kind, err, bias)
-    assert n_true >= 4
+        err = min(((f - t) * p.fps for f in found), key=abs)
+        if kind == "heel_strike":
+            assert abs(err) < 0.5, (leg, kind, err)
+        else:
+            assert abs(err - TO_BIAS * frames) < 1.0, (leg, kind, err, TO_BIAS * frames)
+    assert min(n_true.values()) >= 2
+    assert sum(e.frame == round(e.time_s * p.fps) for e in ga.events) == len(ga.events)
+
+
+def test_heel_strikes_through_whole_pixel_noise(case):
+    """Nodes rounded to whole pixels after 0.7 px of jitter, as a tracker gives them: every heel strike
+    stays within a frame of the physical one (the descent's lag is pooled over the recording's strikes
+    and weighed against the mocap's), where Zeni's alone are about two frames late."""
+    scene, _ = case
+    p = scene.params
+    nodes = np.round(scene.nodes + np.random.default_rng(0).normal(0.0, 0.7, scene.nodes.shape))
+    table = pose_columns(nodes, p.direction, p.fps)
+    table.update(status=np.array(["ok"] * p.n_frames), energy=np.zeros(p.n_frames))
+    table = {c: table[c] for c in figure.POSE_COLUMNS}
+    strikes = [(leg, t) for leg, kind, _, t in scene.events
+               if kind == "heel_strike" and 3 / p.fps < t < (p.n_frames - 4) / p.fps]
+    ga = analyse_table(table, {"fps": p.fps})
+    opt = AnalysisOptions()
+    filtered = filtfilt_segments(nodes, design(p.fps, opt.cutoff_hz, opt.filter_order))  # as analyse_table
+    zeni = detect(filtered, np.arange(p.n_frames), p.fps, p.direction, descent=False)
+    for events, bound in ((ga.events, 1.0), (zeni, None)):
+        err = [min(((e.time_s - t) * p.fps for e in events if e.leg == leg and e.kind == "heel_strike"),
+                   key=abs) for leg, t in strikes]
+        if bound is None:
+            assert np.median(err) > 1.5, err
+        else:
+            assert np.max(np.abs(err)) < bound, err
+
+
+def test_without_a_readable_descent_the_mocap_lag_is_taken():
+    """An ankle that swings but never descends (flat y): each heel strike is Zeni's maximum less
+    ZENI_LAG of the period, Zeni's mean lag on the mocap trial."""
+    fps, period, n = 30.0, 36.0, 200
+    k = np.arange(n)
+    nodes = np.zeros((n, 11, 2))
+    nodes[:, 9, 0] = 50 * np.cos(2 * np.pi * k / period)  # leg a's maxima at multiples of the period
+    nodes[:, 10, 0] = -nodes[:, 9, 0]
+    zeni = [e.time_s for e in detect(nodes, k, fps, 1, descent=False) if e.kind == "heel_strike"]
+    found = [e.time_s for e in detect(nodes, k, fps, 1) if e.kind == "heel_strike"]
+    assert len(found) == len(zeni) >= 8
+    assert np.allclose(np.array(zeni) - found, ZENI_LAG * period / fps, atol=0.02 / fps)
+
+
+def test_heel_strikes_on_the_real_marker_trial():
+    """On the mocap trial resampled to 30 fps (hip and ankle joint centres only, as a video gives them),
+    the heel strikes fall within half a frame of the heel's contact read from the foot markers (a third
+    in the median: each strike keeps its own Zeni lag's spread, 35-53 ms here, around the recording's
+    median), and Zeni's alone lag every one by more than a frame (CONTACT_AFTER_DESCENT was measured on
+    this trial: the scenes above are the independent check)."""
+    path = shared_data("gait_mocap") / "gait-pig_sagittal.csv"
+    spec = importlib.util.spec_from_file_location("events_accuracy", ROOT / "tools" / "events_accuracy.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    t, c = tool.load_mocap(path)
+    _, _, truth = tool.mocap_truth(t, c)
+    refined, _, _ = tool.mocap_errors(t, c, truth, 30.0, descent=True)
+    zeni, _, _ = tool.mocap_errors(t, c, truth, 30.0, descent=False)
+    assert len(refined["heel_strike"]) == len(zeni["heel_strike"]) >= 4
+    assert np.max(np.abs(refined["heel_strike"])) < 1 / 60
+    assert np.median(np.abs(refined["heel_strike"])) < 1 / 90
+    assert np.min(zeni["heel_strike"]) > 1 / 30
+    assert np.max(np.abs(refined["toe_off"])) < 1 / 30
 
 
 def test_parameters_match_the_scene(case):
@@ -83,9 +158,8 @@ def test_parameters_match_the_scene(case):
     assert ga.parameter("cadence").value == pytest.approx(truth["cadence"], rel=0.005)
     assert ga.parameter("stride_time").value == pytest.approx(truth["stride_time"], rel=0.005)
     assert ga.parameter("step_time").value == pytest.approx(truth["stride_time"] / 2, rel=0.005)
-    # stance = toe off − heel strike: the two biases above differ by 3.5 % of the cycle
-    assert ga.parameter("stance_pct").value == pytest.approx(truth["stance_pct"] - 100 * (HS_BIAS - TO_BIAS),
-                                                             abs=1.5)
+    # stance = toe off − heel strike: toe offs carry their bias, heel strikes none
+    assert ga.parameter("stance_pct").value == pytest.approx(truth["stance_pct"] + 100 * TO_BIAS, abs=1.5)
     assert ga.parameter("swing_pct").value == pytest.approx(100 - ga.parameter("stance_pct").value)
     # the legs move alike (leg b half a cycle later): no asymmetry beyond sampling
     assert ga.parameter("step_time_asymmetry").value < 1.0
