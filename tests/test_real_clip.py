@@ -15,9 +15,10 @@ from conftest import shared_data
 import stickgait
 from tracker.annotated_truth import node_errors, read_truth
 from tracker.evaluation import evaluate, track_scene
+from tracker.frontend import FrontEndParams
 from tracker.scene import SceneParams, render_scene, write_scene
 from tracker.sources import estimate_background, open_source
-from tracker.tracking import Tracker
+from tracker.tracking import Tracker, TrackerParams
 
 TRUTH = Path(__file__).parent / "data" / "dogwalker_truth.csv"
 FPS = 25.0  # the clip's frame rate (data README)
@@ -55,7 +56,7 @@ def test_every_frame_is_tracked(dogwalker):
     assert {r.direction for r in results} == {1}  # he walks left to right
 
 
-@pytest.mark.xfail(strict=True, reason="3 of the 54 frames are low_confidence (poor fit around the dog)")
+@pytest.mark.xfail(strict=True, reason="4–5 of the 54 frames are low_confidence (poor fits around the dog)")
 def test_every_frame_is_ok(dogwalker):
     results, _ = dogwalker
     assert all(r.status == "ok" for r in results)
@@ -75,11 +76,19 @@ def test_trunk_knees_and_elbows_within_tolerance(dogwalker):
         assert np.median(errors.group(group)) <= tol, (group, np.median(errors.group(group)), tol)
 
 
-@pytest.mark.xfail(strict=True, reason="ankles (median ~10 px) are pulled onto the dog; wrists on the trunk")
-def test_ankles_and_wrists_within_tolerance(dogwalker):
+def test_ankles_within_tolerance(dogwalker):
+    """The ankles too, now that the dog is cut by colour once it has been seen beside the legs (median
+    10 px before: the shanks were pulled onto the dog)."""
     errors = clip_errors(dogwalker)
     tol = ANNOTATION_PX + MODEL_MARGIN * errors.height
-    assert all(np.median(errors.group(g)) <= tol for g in ("ankles", "wrists"))
+    assert np.median(errors.group("ankles")) <= tol, (np.median(errors.group("ankles")), tol)
+
+
+@pytest.mark.xfail(strict=True, reason="wrists (median ~13 px) are put on the trunk")
+def test_wrists_within_tolerance(dogwalker):
+    errors = clip_errors(dogwalker)
+    tol = ANNOTATION_PX + MODEL_MARGIN * errors.height
+    assert np.median(errors.group("wrists")) <= tol
 
 
 # ---------------------------------------------------------------- identity: distractors and a dog
@@ -147,6 +156,40 @@ def test_a_dog_touching_the_feet_is_mostly_cut_off(clean_scene):
     kept = [(r.front.silhouette & d).sum() / d.sum() for r, d in zip(results, dogs, strict=True)]
     assert np.median(kept[5:]) <= 2 / 3  # largest-blob selection keeps all of it
     same_accuracy(evaluate(results, scene), ref)
+
+
+def test_a_white_dog_between_the_feet_is_cut_by_colour(clean_scene):
+    """A white blob (0.32 × 0.14 body heights, as the dog-walker's dog) walking with the person: first
+    behind him, touching his trailing foot, then (frames 15 to 25) moving in until its body lies between
+    his feet, inside the region the last fits predict. The region cannot cut what lies inside it; the
+    colour cut (leg_appearance), which learnt the dog's colour while it was behind, does: at most a third
+    of the dog stays with the person from then on (without the colour cut most of it does), and the
+    angles stay within 1° of the clean scene's MAE, with no leg swaps."""
+    scene, ref = clean_scene
+    h, dogs = scene.params.body_px, []
+
+    def dog(frame, i):
+        behind = 0.2 * h * float(np.clip((25 - i) / 10, 0, 1))
+        cx = float(np.mean(scene.nodes[i, [9, 10], 0])) - behind
+        m = np.zeros(frame.shape[:2], np.uint8)
+        cv2.ellipse(m, (int(cx), int(scene.params.ground_y - 0.08 * h)), (int(0.16 * h), int(0.07 * h)), 0, 0,
+                    360, 255, -1)
+        m[scene.masks[i]] = 0  # behind the person
+        frame[m > 0] = 235
+        dogs.append(m > 0)
+
+    frames = overlaid(scene, dog)
+
+    def kept_and_accuracy(colour_cut: bool):
+        params = TrackerParams(front=FrontEndParams(colour_cut=colour_cut))
+        results = list(Tracker(scene.background, scene.params.fps, params, direction=1).run(frames))
+        kept = [(r.front.silhouette & d).sum() / d.sum() for r, d in zip(results, dogs, strict=True)]
+        return float(np.median(kept[25:])), evaluate(results, scene)
+
+    kept, acc = kept_and_accuracy(True)
+    kept_region_only = kept_and_accuracy(False)[0]
+    assert kept <= 1 / 3 < kept_region_only, (kept, kept_region_only)
+    same_accuracy(acc, ref)
 
 
 def test_a_blob_crossing_the_legs(clean_scene):

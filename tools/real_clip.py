@@ -1,6 +1,7 @@
-"""Real footage: node errors on the Weizmann dog-walker clip against tests/data/dogwalker_truth.csv, and
-end-to-end speed of `stickgait track` (both recorders on, one core) on that clip and on a rendered
-720×1280 portrait video, which is tracked at its working resolution.
+"""Real footage: node errors on the Weizmann dog-walker clip against tests/data/dogwalker_truth.csv, the
+gait report's figures of issue #6 (complete cycles per leg, knee flexion peak in swing, hip range,
+cadence), and end-to-end speed of `stickgait track` (both recorders on, one core) on that clip and on a
+rendered 720×1280 portrait video, which is tracked at its working resolution.
 
 Usage: OMP_NUM_THREADS=1 python tools/real_clip.py [--clip DIR] [--frames N] [--skip-speed]
 """
@@ -8,6 +9,7 @@ Usage: OMP_NUM_THREADS=1 python tools/real_clip.py [--clip DIR] [--frames N] [--
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 import tempfile
@@ -18,7 +20,8 @@ import cv2
 import numpy as np
 
 from recorders.poses_csv import read_poses
-from tracker.annotated_truth import GROUPS, node_errors, read_truth
+from tracker.annotated_truth import GROUPS, LEG_SWAP, node_errors, read_truth
+from tracker.figure import angles_from_nodes, clinical_angles
 from tracker.scene import SceneParams, render_scene
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,6 +48,48 @@ def poses_nodes(path: Path) -> tuple[dict[int, np.ndarray], np.ndarray]:
     return {int(f): n for f, n in zip(p["frame"], nodes, strict=True)}, p["status"]
 
 
+def report_figures(recording: Path) -> None:
+    """The gait report's cycles per leg, mean knee flexion peak in swing (after the mean toe off), hip
+    range of the mean cycle, and cadence, against the issue's ranges (knee peak 45–75°, hip 30–55°)."""
+    html = recording.parent / "run.report.html"
+    done = subprocess.run([sys.executable, "-m", "stickgait", "report", str(recording), "--no-rrd", "--out",
+                           str(html)], capture_output=True, text=True, cwd=ROOT)
+    if done.returncode != 0:
+        sys.exit(f"stickgait report {recording} failed:\n{done.stderr}")
+    report = json.loads((recording.parent / "run.report.json").read_text())
+    for leg in "ab":
+        c = report["cycles"][leg]
+        line = f"leg {leg}: {c['n_used']} complete cycles used ({c['n_excluded']} excluded)"
+        if c["n_used"]:
+            knee, hip = np.array(c["mean"][f"knee_flex_{leg}"]), np.array(c["mean"][f"hip_flex_{leg}"])
+            toe_off = int(round(c["toe_off_pct"] if c["toe_off_pct"] is not None else 60))
+            line += (f"; knee peak in swing {knee[toe_off:].max():.0f}° (45–75), "
+                     f"hip range {hip.max() - hip.min():.0f}° (30–55)")
+        print(line)
+    cadence = {p["name"]: p for p in report["parameters"]}["cadence"]
+    value = "n/a" if cadence["value"] is None else f"{cadence['value']:.0f}"
+    print(f"cadence {value} steps/min from {cadence['n']} steps (the clip: about 105–115)")
+
+
+def knee_flexion(tracked: dict[int, np.ndarray], truth: dict[int, np.ndarray], swapped: bool) -> None:
+    """Knee flexion (°) tracked and annotated on every annotated frame, leg by leg (the annotation's legs
+    1/2 as node_errors matched them to a/b), and the mean absolute difference: node errors alone do not
+    show a knee bent where the annotated leg is straight."""
+    frames = [f for f in sorted(truth) if f in tracked and np.isfinite(truth[f][[6, 7, 8, 9, 10]]).all()]
+    true = np.stack([truth[f] for f in frames])
+    if swapped:
+        true = true[:, LEG_SWAP]
+    fit = np.stack([tracked[f] for f in frames])
+    k_true = clinical_angles(angles_from_nodes(true, 1))[:, [1, 3]]
+    k_fit = clinical_angles(angles_from_nodes(fit, 1))[:, [1, 3]]
+    print("knee flexion ° at the annotated frames, tracked / annotated (leg a | leg b):")
+    print("  " + "  ".join(f"{f}: {a:.0f}/{b:.0f}|{c:.0f}/{d:.0f}"
+                           for f, (a, c), (b, d) in zip(frames, k_fit, k_true, strict=True)))
+    print(f"  knee flexion mean |tracked − annotated| {np.nanmean(np.abs(k_fit - k_true)):.1f}°, "
+          f"frames with a knee bent > 30° more than annotated: {int((k_fit - k_true > 30).any(axis=1).sum())}"
+          f" of {len(frames)}")
+
+
 def accuracy(clip: Path, out: Path) -> None:
     seconds, csv = track(clip, out, "--fps", "25")
     tracked, status = poses_nodes(csv)
@@ -60,6 +105,8 @@ def accuracy(clip: Path, out: Path) -> None:
         e = errors.group(g)
         print(f"{g:7} | {len(e):2d} | {np.median(e):9.1f} | {np.percentile(e, 90):6.1f} | "
               f"{np.median(e) / errors.height:.3f}")
+    knee_flexion(tracked, read_truth(TRUTH), errors.legs_swapped)
+    report_figures(csv.parent / "run.mcap")
 
 
 def portrait_speed(frames: int, out: Path) -> None:

@@ -13,6 +13,7 @@ import numpy as np
 from . import potential as pot
 from . import skeleton as skel
 from .camera_shake import frame_shift, shifted
+from .leg_appearance import LegAppearance
 from .person_identity import PersonPrior, body_region
 from .silhouette import SilhouetteParams, as_gray, segment_all
 
@@ -28,6 +29,7 @@ class FrontEndParams:
     fields: tuple[str, ...] = ("gaussian",)
     tolerance: float = 1e-6  # Eq. 3.4 is exact to this absolute error
     stabilise: bool = True  # undo camera shake: move each frame back onto the background (camera_shake)
+    colour_cut: bool = True  # cut what touches the legs by colour (leg_appearance; colour frames only)
 
     def __post_init__(self) -> None:
         unknown = set(self.fields) - set(FIELDS)
@@ -75,6 +77,8 @@ class FrontEnd:
         self.background_ycc = cv2.cvtColor(background, cv2.COLOR_BGR2YCrCb) if background.ndim == 3 else None
         self.previous: np.ndarray | None = None  # uint8 person mask of the previous frame
         self.background_gray = as_gray(background).astype(np.float32)
+        self.legs = LegAppearance()
+        self.last_prior: PersonPrior | list[PersonPrior] | None = None  # the last the colour cut followed
 
     def process(self, frame: np.ndarray,
                 prior: PersonPrior | list[PersonPrior] | None = None) -> FrontEndResult:
@@ -95,8 +99,16 @@ class FrontEnd:
         aligned = shifted(frame, -shift) if shift.any() else None
         if aligned is not None:
             frame = aligned
+        ycc = cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb) if p.colour_cut and frame.ndim == 3 else None
+        # without a figure this frame (after a poor fit) the colour cut keeps the last figure's rows: hip
+        # and knees barely move up or down in a side view
+        rows = prior or (self.last_prior if self.previous is not None else None)
+        exclude = None if rows is None or ycc is None else self.legs.foreign(ycc, rows)
+        self.last_prior = rows
         diff, sil, t, others = segment_all(frame, self.background, p.silhouette, self.background_ycc, region,
-                                           self.previous)
+                                           self.previous, exclude)
+        if isinstance(prior, PersonPrior) and ycc is not None:  # colours are learnt from one sure figure
+            self.legs.learn(ycc, prior, sil, others)
         self.previous = sil.astype(np.uint8) if sil.any() else None
         dist = skel.quasi_euclidean_distance(sil)
         sk = skel.skeleton(dist, p.k)

@@ -176,6 +176,18 @@ def fill_holes(mask: np.ndarray, max_area: float = np.inf) -> np.ndarray:
     return out
 
 
+def without(mask: np.ndarray, exclude: np.ndarray) -> np.ndarray:
+    """uint8 mask with the excluded pixels removed, and opened (3×3) around them: the thin rims an
+    excluded blob leaves (edge pixels that mix its colour with the background's) go with it."""
+    drop = exclude & (mask > 0)
+    if not drop.any():
+        return mask
+    out = np.where(drop, 0, mask).astype(np.uint8)
+    near = cv2.dilate(drop.astype(np.uint8), KERNEL, iterations=2) > 0
+    opened = cv2.dilate(cv2.erode(out, KERNEL), KERNEL)
+    return np.where(near, opened, out).astype(np.uint8)
+
+
 def foreground(diff: np.ndarray, params: SilhouetteParams, chroma: np.ndarray | None = None,
                chroma_weight: float = 0.0) -> tuple[np.ndarray, float, float]:
     """(bool raw foreground, threshold, noise σ) of a combined difference; where chroma is cleaner than
@@ -196,22 +208,26 @@ def silhouette_from_difference(diff: np.ndarray, params: SilhouetteParams,
                                chroma: np.ndarray | None = None,
                                chroma_weight: float = 0.0,
                                region: np.ndarray | None = None,
-                               previous: np.ndarray | None = None) -> tuple[np.ndarray, float, np.ndarray]:
+                               previous: np.ndarray | None = None,
+                               exclude: np.ndarray | None = None) -> tuple[np.ndarray, float, np.ndarray]:
     """(bool silhouette, threshold used, bool other foreground) from a difference image (and, for colour
     frames, the raw chroma difference with its noise weight, and the frame for shadows). The person is
     chosen by `person_identity.select_person` (region: where the prior figure can be; previous: the
-    previous person mask)."""
+    previous person mask); `exclude` (bool) is foreground known not to be the person (`leg_appearance`)."""
     fg, t, noise = foreground(diff, params, chroma, chroma_weight)
     if params.shadows and frame is not None and frame.ndim == 3 and background is not None \
             and background.ndim == 3 and fg.any():
         fg &= ~shadow_pixels(frame, background, fg, noise, params.shadow_ratio, params.shadow_band)
     cleaned = clean(np.where(fg, 255, 0).astype(np.uint8))
+    kept = cleaned if exclude is None else without(cleaned, exclude)
     if region is None and previous is None:
-        mask = largest_component(cleaned, params.min_area)
+        mask = largest_component(kept, params.min_area)
     else:
-        mask = select_person(cleaned, params.min_area, region, previous)
+        mask = select_person(kept, params.min_area, region, previous)
     if params.fill_holes and mask.any():
         mask = fill_holes(mask, params.max_hole_fraction * cv2.countNonZero(mask))
+        if exclude is not None:
+            mask[exclude] = 0  # a hole left by an excluded piece inside the person stays open
     return mask > 0, t, (cleaned > 0) & (mask == 0)
 
 
@@ -223,20 +239,22 @@ def extract_silhouette(frame: np.ndarray, background: np.ndarray,
 
 def segment(frame: np.ndarray, background: np.ndarray, params: SilhouetteParams = SilhouetteParams(),
             background_ycc: np.ndarray | None = None, region: np.ndarray | None = None,
-            previous: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+            previous: np.ndarray | None = None, exclude: np.ndarray | None = None
+            ) -> tuple[np.ndarray, np.ndarray, float]:
     """(difference image, bool silhouette, threshold) of a frame against the background (whose YCrCb
     conversion may be given, to convert it once per run); region/previous keep the person by identity."""
-    return segment_all(frame, background, params, background_ycc, region, previous)[:3]
+    return segment_all(frame, background, params, background_ycc, region, previous, exclude)[:3]
 
 
 def segment_all(frame: np.ndarray, background: np.ndarray, params: SilhouetteParams = SilhouetteParams(),
                 background_ycc: np.ndarray | None = None, region: np.ndarray | None = None,
-                previous: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+                previous: np.ndarray | None = None, exclude: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """`segment` plus the bool mask of the other foreground (blobs and pieces not taken as the person)."""
     if params.gain:
         frame = compensate_gain(frame, background)
     dy, chroma, weight = channel_differences(frame, background, background_ycc)
     diff = combine(dy, chroma)
     sil, t, others = silhouette_from_difference(diff, params, frame, background, chroma, weight, region,
-                                                previous)
+                                                previous, exclude)
     return diff, sil, t, others
