@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tracker.dp import Constraints, SearchArea, solve, window_min, window_min_dense
+from tracker.dp import Constraints, SearchArea, descendants, solve, window_min, window_min_dense
 from tracker.figure import (
     N_NODES,
     N_STICKS,
@@ -315,3 +315,28 @@ def test_nominal_lengths_and_unary_priors_equal_brute_force(seed):
     assert np.array_equal(plain.index, result.index)
     # The priors change the answer on these instances, so they are really in the sum.
     assert not np.array_equal(solve(potential, areas, cons).index, result.index)
+
+
+@pytest.mark.parametrize("seed", [2, 5])
+def test_descendants_are_the_best_completion(seed):
+    """Knees moved to any other candidates: the ankles descendants() picks are the brute-force best ones
+    given the knees and the rest of the solve's figure (lengths and angles constrained)."""
+    potential, areas, _ = small_instance(seed)
+    lengths = np.stack([0.8 * SMALL_LENGTHS, 1.2 * SMALL_LENGTHS], axis=1)
+    cons = Constraints(lengths, np.stack([SMALL_ALPHA - 15, SMALL_ALPHA + 15], axis=1))
+    result = solve(potential, areas, cons)
+    energy, length_ok, angle_ok, idx = brute_force(potential, areas, cons)
+    total = np.where(length_ok.all(axis=0) & angle_ok.all(axis=0), energy.sum(axis=0), np.inf)
+    rest = np.all(idx[:7] == result.index[:7, None], axis=0)
+    checked = 0
+    for i in range(areas[7].size):
+        for j in range(areas[8].size):
+            mine = rest & (idx[7] == i) & (idx[8] == j)
+            if not np.isfinite(total[mine]).any():
+                continue
+            best = idx[:, mine][:, int(np.argmin(total[mine]))]
+            nodes = descendants(result, areas, {7: i, 8: j})
+            want = np.array([a.points()[k] for a, k in zip(areas, best, strict=True)])
+            assert np.array_equal(nodes, want)
+            checked += 1
+    assert checked >= 2

@@ -10,7 +10,7 @@ import pytest
 from tracker import figure
 from tracker.evaluation import evaluate, track_scene
 from tracker.scene import SceneParams, render_scene
-from tracker.tracking import Tracker
+from tracker.tracking import Tracker, TrackerParams
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +50,25 @@ def test_direction_is_found_from_the_motion():
     scene = render_scene(SceneParams(n_frames=40, direction=-1, start_phase=0.5))
     results = track_scene(scene)
     assert {r.direction for r in results} == {-1}
+
+
+def test_direction_settled_early_is_the_full_trials_answer():
+    """Once one direction has led over the second half of half a second, the other is no longer
+    tracked: on a scene walking to −x it is dropped that early, −1 is kept, and the run is the full
+    trial's, frame for frame."""
+    scene = render_scene(SceneParams(n_frames=36, direction=-1, start_phase=0.25))
+    tracker = Tracker(scene.background, scene.params.fps)
+    early, dropped = [], None
+    for i, frame in enumerate(scene.frames):
+        early += tracker.step(frame)
+        if dropped is None and len(tracker.hyps) == 1:
+            dropped = i + 1
+    early += tracker.finish()
+    assert dropped == tracker.settled < round(TrackerParams().direction_trial_s * scene.params.fps)
+    full = track_scene(scene, TrackerParams(direction_settled_s=2.0))
+    assert {r.direction for r in early} == {r.direction for r in full} == {-1}
+    assert len(early) == len(full) == 36
+    assert all(np.array_equal(a.nodes, b.nodes) for a, b in zip(early, full, strict=True))
 
 
 def test_no_person_is_lost_and_tracking_restarts():

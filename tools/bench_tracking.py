@@ -116,10 +116,19 @@ def main() -> None:
         return solve(potential, areas, cons, **k)
 
     tracking_module.solve = counting
+    steps = []  # one per frame tracked by one hypothesis (the direction trial and crossing forks add some)
+    track = FigureTracker._track
+
+    def counting_steps(self, *a, **k):
+        steps.append(1)
+        return track(self, *a, **k)
+
+    FigureTracker._track = counting_steps
     t0, c0 = time.perf_counter(), time.process_time()
     results = list(Tracker(scene.background, scene.params.fps).run(scene.frames))
     total, total_cpu = time.perf_counter() - t0, time.process_time() - c0
     tracking_module.solve = solve
+    FigureTracker._track = track
     front = FrontEnd(scene.background)
     t0 = time.perf_counter()
     for f in scene.frames:
@@ -128,7 +137,8 @@ def main() -> None:
     n = len(results)
     print(f"{n} frames {scene.background.shape[1]}x{scene.background.shape[0]}, one core")
     print(f"whole tracking: {total / n * 1e3:6.1f} ms/frame {n / total:6.1f} fps "
-          f"(CPU {total_cpu / n * 1e3:.1f} ms/frame; {len(calls) / n:.1f} DP solves per frame)")
+          f"(CPU {total_cpu / n * 1e3:.1f} ms/frame; {len(steps) / n:.2f} tracker steps and "
+          f"{len(calls) / n:.1f} DP solves per frame)")
     print(f"   of which front end: {front_s / n * 1e3:6.1f} ms/frame")
     # The run's largest solve (the coarse whole-figure search): its areas, constraints and priors.
     a, k = max(calls, key=lambda c: sum(area.size for area in c[0][1]))

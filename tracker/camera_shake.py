@@ -25,10 +25,13 @@ def frame_shift(gray: np.ndarray, background_gray: np.ndarray, person: np.ndarra
         x, y, w, h = cv2.boundingRect(person)
         pad = int(np.ceil(PAD * h))
         mask[max(0, y - pad):y + h + pad, max(0, x - pad):x + w + pad] = 0
+    frame = gray.astype(np.float32)
+    if steady(frame, background_gray, mask):
+        return np.zeros(2)
     warp = np.eye(2, 3, dtype=np.float32)
     try:
-        _, warp = cv2.findTransformECC(background_gray, gray.astype(np.float32), warp, cv2.MOTION_TRANSLATION,
-                                       CRITERIA, mask, 3)
+        _, warp = cv2.findTransformECC(background_gray, frame, warp, cv2.MOTION_TRANSLATION, CRITERIA,
+                                       mask, 3)
     except cv2.error:  # no texture to align on, or no convergence
         return np.zeros(2)
     shift = warp[:, 2].astype(float)
@@ -41,6 +44,22 @@ def frame_shift(gray: np.ndarray, background_gray: np.ndarray, person: np.ndarra
     moved = shifted(gray.astype(np.float32), -shift)
     after = np.median(np.abs(moved[::2, ::2][keep] - background_gray[::2, ::2][keep]))
     return shift if after < before else np.zeros(2)
+
+
+def steady(frame: np.ndarray, background_gray: np.ndarray, mask: np.ndarray) -> bool:
+    """The camera clearly did not move: the same alignment on half-resolution images (a quarter of the
+    pixels) finds less than half of MIN_SHIFT. Only then is the full-resolution alignment skipped, so a
+    shift it would keep is still measured there, to its precision."""
+    small = cv2.pyrDown(frame)
+    small_mask = cv2.resize(mask, small.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+    warp = np.eye(2, 3, dtype=np.float32)
+    try:
+        _, warp = cv2.findTransformECC(cv2.pyrDown(background_gray), small, warp, cv2.MOTION_TRANSLATION,
+                                       CRITERIA, small_mask, 3)
+    except cv2.error:  # let the full-resolution alignment decide
+        return False
+    shift = 2.0 * warp[:, 2].astype(float)  # half-resolution pixels are two
+    return bool(np.all(np.isfinite(shift)) and np.hypot(*shift) < 0.5 * MIN_SHIFT)
 
 
 def shifted(image: np.ndarray, shift: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ from tracker import stick_energy as stick_energy_module
 from tracker.figure import N_NODES, N_STICKS, PARENT, PARENT_STICK, wrap_deg
 from tracker.stick_energy import pair_energy_table, stick_energy
 
-__all__ = ["Constraints", "DPResult", "SearchArea", "clear_caches", "solve", "stick_energy"]
+__all__ = ["Constraints", "DPResult", "SearchArea", "clear_caches", "descendants", "solve", "stick_energy"]
 
 # Children before their host stick, legs then arms then trunk then neck (the paper's order).
 _ORDER = (10, 8, 9, 7, 5, 3, 4, 2, 6, 1)
@@ -138,6 +138,7 @@ class DPResult:
     stick_energy: np.ndarray
     tables: list[np.ndarray]
     index: np.ndarray
+    state: tuple | None = None  # (G tables, θ tables, angle bounds) of the solve, for `descendants`
 
 
 def _angle_ok(theta: np.ndarray, theta_from: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -363,11 +364,34 @@ def _run_dp(
     pos[1] = int(np.argmin(g[1][pos[0]]))
     for k in reversed(_ORDER[:-1]):
         pos[k] = _best_child(k, pos, g, theta, bounds)
-    # points()[i] is (xs[i mod cols], ys[i div cols]): the chosen points without building every grid.
-    nodes = np.array([[a.xs()[i % a.shape[1]], a.ys()[i // a.shape[1]]]
-                      for a, i in zip(areas, pos, strict=True)])
+    nodes = _area_points(areas, pos)
     sticks = np.array([energy[k][pos[PARENT[k]], pos[k]] for k in range(1, N_NODES)])
-    return DPResult(nodes, float(total[pos[0]]), sticks, tables, np.array(pos, dtype=np.int64))
+    return DPResult(nodes, float(total[pos[0]]), sticks, tables, np.array(pos, dtype=np.int64),
+                    (g, theta, bounds))
+
+
+def _area_points(areas: Sequence[SearchArea], pos: Sequence[int]) -> np.ndarray:
+    """(11, 2) the chosen points; points()[i] is (xs[i mod cols], ys[i div cols]), no grid is built."""
+    return np.array([[a.xs()[i % a.shape[1]], a.ys()[i // a.shape[1]]]
+                     for a, i in zip(areas, pos, strict=True)])
+
+
+def descendants(result: DPResult, areas: Sequence[SearchArea], fixed: dict[int, int]) -> np.ndarray:
+    """(11, 2) the figure with some nodes moved to other candidates (fixed: node → index in its area) and
+    every node whose stick or angle they change re-chosen optimally given them (the solve's backtracking).
+
+    Exact for the subtrees: the tables[k] of a solve are min over k's subtree, and this is the argmin
+    that attains them, so e.g. knees picked from those tables get the ankles their values assumed."""
+    g, theta, bounds = result.state
+    pos = [int(i) for i in result.index]
+    moved = set(fixed)
+    for k, i in fixed.items():
+        pos[k] = int(i)
+    for k in reversed(_ORDER[:-1]):  # parents before children
+        if k not in fixed and {PARENT[k], _HOST[k], PARENT[_HOST[k]]} & moved:
+            pos[k] = _best_child(k, pos, g, theta, bounds)
+            moved.add(k)
+    return _area_points(areas, pos)
 
 
 def _stick_tables(

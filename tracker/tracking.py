@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import body, figure
-from .dp import Constraints, DPResult, SearchArea, solve
+from .dp import Constraints, DPResult, SearchArea, descendants, solve
 from .frontend import FrontEnd, FrontEndParams, FrontEndResult
 from .head import HeadTracker
 from .leg_identity import ANGLE_SWAP, swap_result_legs
@@ -59,7 +59,9 @@ class TrackerParams:
     crossing_deg: tuple[float, float] = (12.0, 20.0)  # thighs this close are crossing, this far apart again
     settle_s: float = 0.1  # after a crossing, both leg labellings are tracked this much longer …
     max_fork_s: float = 0.6  # … but no longer than this in all
-    direction_trial_s: float = 1.0  # both walking directions are tracked this long, the better one kept
+    direction_trial_s: float = 1.0  # both walking directions are tracked this long, the better one kept …
+    direction_settled_s: float = 0.5  # … but the loser only this long (about a step) if the other led
+    # over all its second half
     low_energy: float = 0.3  # mean potential along the sticks above which a fit is low_confidence
     low_head_score: float = 0.4
     min_height_fraction: float = 0.5  # a silhouette shorter than this × the person's height is not the person
@@ -300,7 +302,8 @@ class FigureTracker:
 
         The tree DP lets both legs lie on the same valley at no cost, which is what they do when they
         cross; the exclusion term makes the two legs explain two things, and the priors decide which
-        leg goes where. Exact: per-knee subtree tables from the DP, then a min over knee pairs. Skipped
+        leg goes where. Exact: per-knee subtree tables from the DP, a min over knee pairs, and each chosen
+        knee's best ankle from the same DP (dp.descendants: no second solve). Skipped
         when no pair of knees in reach is close enough for the exclusion to matter."""
         radii = self._radii()
         w = self.params.merge_fraction * self.height
@@ -312,8 +315,7 @@ class FigureTracker:
             areas[k] = SearchArea.around(nodes[k], int(np.ceil(reach[k])), 1.0)
         weight = self.params.prior_weight * float(self.lengths.mean())
         unary = prior_costs(areas, predicted, radii, weight)
-        cache: dict = {}  # both solves below share the fixed upper body's sticks
-        res = solve(potential, areas, cons, unary=[None] * 7 + unary[7:], stick_cache=cache)
+        res = solve(potential, areas, cons, unary=[None] * 7 + unary[7:])
         if not np.isfinite(res.energy):
             return nodes
         trunk = figure.orientation(nodes[6] - nodes[1], self.d)
@@ -333,14 +335,8 @@ class FigureTracker:
         if not np.isfinite(total).any():
             return nodes
         ia, ib = np.unravel_index(int(np.argmin(total)), total.shape)
-        areas[7] = SearchArea((float(cand["a"][ia, 0]), float(cand["a"][ia, 1])), 1.0, (1, 1))
-        areas[8] = SearchArea((float(cand["b"][ib, 0]), float(cand["b"][ib, 1])), 1.0, (1, 1))
-        unary = prior_costs(areas, predicted, radii, weight)
-        legs = solve(potential, areas, cons, unary=[None] * 7 + unary[7:], stick_cache=cache)
-        if not np.isfinite(legs.energy):
-            return nodes
         out = nodes.copy()
-        out[7:] = legs.nodes[7:]
+        out[7:] = descendants(res, areas, {7: int(ia), 8: int(ib)})[7:]  # each knee's best ankle
         return out
 
     def person_prior(self) -> PersonPrior | None:
@@ -452,7 +448,8 @@ class Tracker:
     Where a single frame cannot decide, two FigureTrackers run side by side and the one whose figures
     cost less (energy plus prior, summed over the frames both fitted) is kept:
     * the walking direction: unless given (or set by an init figure), both directions are tracked
-      over a first stretch (knees only bend one way, so the wrong one fits a stride worse);
+      over a first stretch (knees only bend one way, so the wrong one fits a stride worse): a second,
+      the loser only half of one when the same direction has led over all its second half;
     * which leg is which: when the thighs have crossed, the tracker is taken back to the frame where
       they were closest and re-run from there with that frame's legs exchanged (they bounced instead
       of passing); both run a little longer and the labelling the next frames bear out is kept.
@@ -469,6 +466,7 @@ class Tracker:
         self.hyps = [FigureTracker(background, fps, params, init_nodes, d) for d in dirs]
         self.held: list[list[FrameResult]] = [[] for _ in dirs]
         self.trial = max(1, round(params.direction_trial_s * self.fps)) if len(dirs) > 1 else None
+        self.settled = max(2, round(params.direction_settled_s * self.fps))
         self.snaps: list[tuple] = []  # (tracker after the frame, frame, front end, thigh gap, result)
         self.settle = -1  # frames left before a labelling is decided (−1: none open)
         self.fork_from = 0  # index of the first frame the two labellings differ on
@@ -496,12 +494,31 @@ class Tracker:
 
     def _direction_trial(self) -> list[FrameResult]:
         energies = np.array([[r.energy for r in held] for held in self.held], dtype=float)
-        if np.isfinite(energies).all(axis=0).sum() < self.trial:
+        # a direction that stops fitting has lost: no endless trial
+        fitted = np.isfinite(energies).sum(axis=1)
+        if self._settled(energies):  # the loser is no longer tracked; the trial runs on with the leader
+            best = self._leader()
+            self.hyps, self.held = [self.hyps[best]], [self.held[best]]
+        if np.isfinite(energies).all(axis=0).sum() < self.trial and (
+                energies.shape[1] < self.trial or fitted.min() == fitted.max()):
             return []
         self.fork_from = 0
         out = self._decide()
         self.trial = None
         return out
+
+    def _settled(self, energies: np.ndarray) -> bool:
+        """The direction is clear before the full trial: over at least `settled` frames both fitted, the
+        same direction has had the lower summed cost on every frame of the second half of them (the
+        first frames of a stride can favour either; a step later the wrong one has fitted a bent knee
+        worse). The trial itself still lasts its full length (results held, no crossing forks), so the
+        leader's results are those of the full trial; only the loser's frames are saved."""
+        common = np.isfinite(energies).all(axis=0)
+        n = int(common.sum())
+        if n < self.settled or len(energies) != 2 or n != np.isfinite(energies).sum(axis=1).max():
+            return False  # (one that missed frames the other fitted is decided by the full trial)
+        lead = np.sign(np.cumsum(energies[0, common] - energies[1, common])[n // 2:])
+        return bool(lead[0] != 0 and np.all(lead == lead[0]))
 
     def _watch_crossing(self, frame: np.ndarray, front: FrontEndResult) -> list[FrameResult]:
         """Hold results while the thighs cross, keeping a snapshot of the tracker after each frame."""
