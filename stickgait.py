@@ -148,8 +148,9 @@ def open_recorders(paths: dict[str, Path], scale: float, live: dict | None = Non
     from recorders.mcap_sink import McapRecorder
     from recorders.rerun_sink import RerunRecorder
 
-    # Live: send every LIVE_FLUSH frames so the viewer follows the run (files alone: every 30, fewer chunks).
-    live = {**live, "flush_every": LIVE_FLUSH} if live else {}
+    # Live: a second stream sends every LIVE_FLUSH frames so the viewer follows the run; the file is written
+    # after 1, 2, 4, 8, then every 10 s of video (few chunks: their footer entries are held until close).
+    live = {**live, "live_every": LIVE_FLUSH} if live else {}
     make = {"rrd": lambda p: RerunRecorder(p, **live), "mcap": McapRecorder,
             "csv": lambda p: PosesRecorder(p, scale)}
     recorders = [make[f](p) for f, p in paths.items()]

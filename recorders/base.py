@@ -102,8 +102,3 @@ def number(v: float) -> float | None:
     """One float for JSON (NaN / inf → null)."""
     v = float(v)
     return v if np.isfinite(v) else None
-
-
-def fast_dumps(payload: dict[str, Any]) -> bytes:
-    """Compact JSON bytes of a payload that is already plain (str/int/float/None/list/dict, finite)."""
-    return json.dumps(payload, separators=(",", ":"), allow_nan=False).encode()

@@ -3,17 +3,20 @@
 Images use Foxglove's well-known protobuf schemas (frame RawImage bgr8, or CompressedImage PNG/JPEG; masks
 mono8 and fields 32FC1 RawImage, sticks ImageAnnotations, log Log); figure, angles, status, energy and DP
 tables are JSON channels carrying `frame`. log_time = start + frame·1e9/fps, sequence = frame. zstd chunks.
+The writer's chunk indexes (for the summary written at close) wait in a temporary file: memory stays flat.
 """
 
 from __future__ import annotations
 
 import json
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
+import orjson
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
@@ -22,6 +25,8 @@ from foxglove_schemas_protobuf.Point2_pb2 import Point2
 from foxglove_schemas_protobuf.PointsAnnotation_pb2 import PointsAnnotation
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.data_stream import RecordBuilder
+from mcap.records import ChunkIndex
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
@@ -30,7 +35,8 @@ from tracker import figure
 from tracker.tracking import FrameResult
 
 from . import names
-from .base import Recorder, dumps, fast_dumps, floats, jsonable, number
+from .base import Recorder, dumps, floats, jsonable, number
+from .heap import release_freed_memory
 
 CAMERA = "camera"  # frame_id of every image and annotation
 FRAME_FORMATS = ("raw", "png", "jpeg")
@@ -94,6 +100,43 @@ def stick_annotations(ns: int, nodes: np.ndarray, colour: tuple[float, float, fl
     ])
 
 
+class PackedChunkIndexes:
+    """The chunk indexes an mcap Writer keeps for its summary, as their serialized records in an unnamed
+    temporary file (~0.5 KB a chunk) instead of ~5 KB of Python objects each (a dict of every channel's
+    message-index offset): read back once, when the Writer writes the summary."""
+
+    def __init__(self) -> None:
+        self._spill = tempfile.TemporaryFile()  # noqa: SIM115 - closed once written, gone with the process
+        self.count = 0
+
+    def append(self, index: ChunkIndex) -> None:
+        builder = RecordBuilder()
+        index.write(builder)
+        self._spill.write(builder.end())
+        self.count += 1
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __iter__(self):
+        """One record-like object that writes every packed index (the Writer calls `.write(builder)`)."""
+        yield self
+
+    def write(self, builder: RecordBuilder) -> None:
+        self._spill.seek(0)
+        builder.write(self._spill.read())
+        self._spill.close()
+
+
+def pack_chunk_indexes(writer: Writer) -> PackedChunkIndexes:
+    """Make `writer` (mcap 1.6) keep its chunk indexes packed; fails loudly if its internals moved."""
+    if not isinstance(getattr(writer, "_Writer__chunk_indices", None), list):
+        raise RuntimeError("mcap Writer has no chunk index list to pack (mcap version changed?)")
+    packed = PackedChunkIndexes()
+    writer._Writer__chunk_indices = packed  # noqa: SLF001 - the one list that grows with the file
+    return packed
+
+
 class McapRecorder(Recorder):
     """Writes `<path>` (.mcap): protobuf images, JSON records, a metadata record; flushed every N frames."""
 
@@ -101,8 +144,8 @@ class McapRecorder(Recorder):
                  jpeg_quality: int = 90, chunk_size: int = 8 << 20) -> None:
         """frame_format: "raw" (RawImage bgr8/mono8, lossless, zstd in the chunk: ~3× cheaper than PNG),
         "png" (lossless CompressedImage) or "jpeg" (lossy, `jpeg_quality`). chunk_size is uncompressed
-        bytes: ~10 frames a chunk, so the writer's in-memory chunk index grows ~0.3 KB a frame (~1 KB
-        with 1 MiB chunks); flush() still closes a chunk every `flush_every` frames."""
+        bytes: ~10 frames a chunk (a read_field decompresses one); flush() also closes a chunk every
+        `flush_every` frames, what a killed run keeps. Chunk indexes wait in a temporary file."""
         if frame_format not in FRAME_FORMATS:
             raise ValueError(f"frame_format must be one of {FRAME_FORMATS}, got {frame_format!r}")
         self.path = Path(path)
@@ -112,6 +155,7 @@ class McapRecorder(Recorder):
         self.jpeg_quality = jpeg_quality
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         self.writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self.chunk_indexes = pack_chunk_indexes(self.writer)
         self.writer.start(profile="", library="stickgait")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
@@ -146,10 +190,12 @@ class McapRecorder(Recorder):
                                 sequence=frame)
 
     def _json(self, topic: str, schema: str, payload: dict[str, Any], ns: int) -> None:
-        """A JSON record; the payload holds plain values only (base.floats / number / exact)."""
+        """A JSON record; the payload holds plain values (base.floats / number / exact) or finite float64
+        arrays. orjson writes the same shortest round-trip numbers as json, ~20× faster (the DP tables are
+        ~600 floats a frame: json took ~1 ms)."""
         cid = self._channel(topic, schema)
-        self.writer.add_message(cid, log_time=ns, data=fast_dumps(payload), publish_time=ns,
-                                sequence=payload["frame"])
+        data = orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY)
+        self.writer.add_message(cid, log_time=ns, data=data, publish_time=ns, sequence=payload["frame"])
 
     def log_time(self, result: FrameResult) -> int:
         """start + frame·1e9/fps (or the frame's own time when fps is unknown)."""
@@ -180,6 +226,7 @@ class McapRecorder(Recorder):
         self.frames += 1
         if self.flush_every and self.frames % self.flush_every == 0:
             self.writer.flush()
+            release_freed_memory()
 
     def _frame_image(self, ns: int, frame: np.ndarray) -> RawImage | CompressedImage:
         """The input frame as RawImage (bgr8 / mono8) or as a PNG / JPEG CompressedImage."""
@@ -212,10 +259,11 @@ class McapRecorder(Recorder):
             **base, "energy": number(r.energy), "stick_energy": floats(r.stick_energy)}, ns)
         for k, (area, table) in enumerate(zip(r.areas or [], r.tables or [], strict=False)):
             table = np.asarray(table, dtype=float)
+            flat = np.ascontiguousarray(table.ravel())
             self._json(names.dp(k), "stickgait.DPTable", {
                 **base, "origin": floats(area.origin), "step": float(area.step),
                 "shape": [int(n) for n in area.shape], "table_shape": list(table.shape),
-                "table": exact(table)}, ns)
+                "table": flat if np.isfinite(flat).all() else exact(flat)}, ns)
 
     def close(self) -> None:
         """Finish the file (summary, statistics, footer); idempotent."""

@@ -4,24 +4,34 @@ Logging every component of every frame with `rec.log` costs ~80 µs a call in Py
 and the batcher cuts a chunk per entity every 200 ms tick, so the number of chunks (and the .rrd's size
 and the SDK's memory) grew with the run's wall time. Here each entity's rows wait in plain lists and
 `send_columns` writes them as one chunk per entity per flush: the chunk count follows the frame count.
+Every chunk costs the FileSink memory until the file is closed (its entry in the footer's manifest: ~0.3 KB
+per component and timeline) and ~1 KB of file, so a recorder sends few, large chunks (`nbytes` tells it
+which are large) of few components: what is the same in every row is logged once, static.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import functools
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 # rerun ChannelDatatype names of the numpy dtypes logged as images.
 CHANNEL = {np.dtype(np.uint8): "U8", np.dtype(np.float16): "F16", np.dtype(np.float32): "F32"}
 
 
+@functools.lru_cache(maxsize=64)
+def _format(h: int, w: int, dtype: np.dtype) -> rr.encodings.ImageFormat:
+    return rr.encodings.ImageFormat(width=w, height=h, channel_datatype=CHANNEL[dtype])
+
+
 def image_format(image: np.ndarray) -> rr.encodings.ImageFormat:
     """The ImageFormat of a one-channel H×W array."""
     h, w = image.shape
-    return rr.encodings.ImageFormat(width=w, height=h, channel_datatype=CHANNEL[image.dtype])
+    return _format(h, w, image.dtype)
 
 
 def image_buffer(image: np.ndarray) -> np.ndarray:
@@ -29,21 +39,39 @@ def image_buffer(image: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(image).view(np.uint8).ravel()
 
 
-def segmentation_columns(rows: list[np.ndarray]) -> Any:
-    return rr.SegmentationImage.columns(buffer=[image_buffer(a) for a in rows],
-                                        format=[image_format(a) for a in rows])
+def byte_rows(rows: list[np.ndarray] | list[bytes], datatype: pa.DataType) -> pa.Array:
+    """Rows of bytes as one Arrow list array of `datatype` (one copy; Rerun's own conversion copies each row
+    two or three times, which cost more than the rest of the recorder's image work)."""
+    flat = [np.frombuffer(r, dtype=np.uint8) if isinstance(r, bytes) else r for r in rows]
+    offsets = np.zeros(len(flat) + 1, dtype=np.int32)
+    np.cumsum([f.size for f in flat], out=offsets[1:])
+    return pa.ListArray.from_arrays(pa.array(offsets), pa.array(np.concatenate(flat)), type=datatype)
 
 
-def depth_columns(colormap: str) -> Callable[[list[np.ndarray]], Any]:
-    """Columns of DepthImages (one-channel float arrays) shown with `colormap`."""
-    def build(rows: list[np.ndarray]) -> Any:
-        return rr.DepthImage.columns(buffer=[image_buffer(a) for a in rows],
-                                     format=[image_format(a) for a in rows], colormap=[colormap] * len(rows))
-    return build
+def image_buffers(rows: list[np.ndarray]) -> pa.Array:
+    """The rows' image bytes as the buffer column Rerun's images take."""
+    return byte_rows([image_buffer(a) for a in rows], rr.components.ImageBufferBatch._ARROW_DATATYPE)
+
+
+def segmentation_buffer_columns(rows: list[np.ndarray]) -> Any:
+    """Masks of the entity's one static format."""
+    return rr.SegmentationImage.columns(buffer=image_buffers(rows))
+
+
+def depth_columns(rows: list[np.ndarray]) -> Any:
+    """Columns of DepthImages (one-channel float arrays); the colormap is logged once, static (a colormap
+    per row cost more than the image itself)."""
+    return rr.DepthImage.columns(buffer=image_buffers(rows), format=[image_format(a) for a in rows])
+
+
+def depth_buffer_columns(rows: list[np.ndarray]) -> Any:
+    """DepthImages of the entity's one static format."""
+    return rr.DepthImage.columns(buffer=image_buffers(rows))
 
 
 def jpeg_columns(rows: list[bytes]) -> Any:
-    return rr.EncodedImage.columns(blob=rows, media_type=["image/jpeg"] * len(rows))
+    """JPEG blobs; the media type is logged once, static."""
+    return rr.EncodedImage.columns(blob=byte_rows(rows, rr.components.BlobBatch._ARROW_DATATYPE))
 
 
 def scalar_columns(rows: list[float]) -> Any:
@@ -54,17 +82,10 @@ def text_log_columns(rows: list[tuple[str, str]]) -> Any:
     return rr.TextLog.columns(text=[t for t, _ in rows], level=[lv for _, lv in rows])
 
 
-def keypoints_columns(class_id: int, radius: float) -> Callable[[list[np.ndarray]], Any]:
-    """Columns of Points2D figures (n×2 node arrays) drawn as keypoints of class `class_id`."""
-    def build(rows: list[np.ndarray]) -> Any:
-        n = [len(p) for p in rows]
-        total = sum(n)
-        cols = rr.Points2D.columns(positions=np.concatenate(rows).astype(np.float32),
-                                   class_ids=np.full(total, class_id, dtype=np.uint16),
-                                   keypoint_ids=np.concatenate([np.arange(k, dtype=np.uint16) for k in n]),
-                                   radii=np.full(total, radius, dtype=np.float32))
-        return cols.partition(n)
-    return build
+def keypoints_columns(rows: list[np.ndarray]) -> Any:
+    """Columns of Points2D figures (n×2 node arrays); class, keypoint ids and radius are logged once."""
+    positions = np.concatenate(rows).astype(np.float32)
+    return rr.Points2D.columns(positions=positions).partition([len(p) for p in rows])
 
 
 class PendingColumns:
@@ -72,19 +93,31 @@ class PendingColumns:
 
     def __init__(self) -> None:
         self._rows: dict[str, tuple[Callable[[list], Any], list[int], list[float], list]] = {}
+        self._bytes: dict[str, int] = {}
 
-    def add(self, entity: str, build: Callable[[list], Any], frame: int, time_s: float, value: Any) -> None:
-        """Queue one row of `entity`; `build` turns the queued values into its component columns."""
+    def add(self, entity: str, build: Callable[[list], Any], frame: int, time_s: float, value: Any,
+            nbytes: int = 0) -> None:
+        """Queue one row of `entity`; `build` turns the queued values into its component columns;
+        `nbytes` is what the row holds in memory (counted by `nbytes()`)."""
         if entity not in self._rows:
             self._rows[entity] = (build, [], [], [])
+            self._bytes[entity] = 0
         _, frames, times, values = self._rows[entity]
         frames.append(frame)
         times.append(time_s)
         values.append(value)
+        self._bytes[entity] += nbytes
 
-    def send(self, rec: rr.RecordingStream) -> None:
-        """Send every queued row on the `frame` and `video_time` timelines, then forget them."""
-        for entity, (build, frames, times, values) in self._rows.items():
+    def nbytes(self, entity: str) -> int:
+        """Bytes queued for `entity` (as declared to `add`)."""
+        return self._bytes.get(entity, 0)
+
+    def send(self, rec: rr.RecordingStream, entities: Iterable[str] | None = None) -> int:
+        """Send the queued rows of `entities` (default: all) on the `frame` and `video_time` timelines,
+        one chunk each, then forget them; returns the number of chunks sent."""
+        sent = 0
+        for entity in self._rows if entities is None else entities:
+            build, frames, times, values = self._rows[entity]
             if not frames:
                 continue
             indexes = [rr.TimeColumn("frame", sequence=np.asarray(frames, dtype=np.int64)),
@@ -93,3 +126,6 @@ class PendingColumns:
             frames.clear()
             times.clear()
             values.clear()
+            self._bytes[entity] = 0
+            sent += 1
+        return sent

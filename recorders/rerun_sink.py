@@ -1,12 +1,17 @@
 """Rerun recorder: every intermediate product of every frame into a .rrd with an analyst's blueprint.
 
 The frame is stored as JPEG and the float fields as float16 (for viewing; the MCAP keeps full precision).
-Timelines: `frame` (sequence) and `video_time` (duration). Rows are queued and sent every `flush_every`
-frames as one chunk per entity (rerun_columns), so a live viewer sees them in steps of that many frames.
+Timelines: `frame` (sequence) and `video_time` (duration). Rows are queued and sent as one chunk per entity
+(rerun_columns): every `flush_every` frames when given, else after as much video as is
+already in the file (1, 2, 4, 8 s…), at most `flush_seconds`; an image entity whose queued rows reach
+`chunk_bytes` is sent on its own in between. Every chunk's footer entry (~2 KB) stays in memory until close,
+so few chunks keep a long run's memory growth small; a killed run loses at most half its video, and at most
+`flush_seconds` of it (the .mcap, flushed every second, keeps more).
 """
 
 from __future__ import annotations
 
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -20,21 +25,23 @@ from tracker.tracking import FrameResult
 
 from . import names
 from .base import Recorder, dumps
+from .heap import release_freed_memory
 from .rerun_columns import (
     PendingColumns,
+    depth_buffer_columns,
     depth_columns,
+    image_format,
     jpeg_columns,
     keypoints_columns,
     scalar_columns,
-    segmentation_columns,
+    segmentation_buffer_columns,
     text_log_columns,
 )
 
 PREDICTED_CLASS, FITTED_CLASS, SILHOUETTE_CLASS, SKELETON_CLASS = 1, 2, 3, 4
-SIGMA_COLUMNS, POTENTIAL_COLUMNS, DP_COLUMNS = (depth_columns(c) for c in ("viridis", "turbo", "inferno"))
-PREDICTED_COLUMNS = keypoints_columns(PREDICTED_CLASS, 1.5)
-FITTED_COLUMNS = keypoints_columns(FITTED_CLASS, 2.0)
+STICKS = {names.STICK_PREDICTED: (PREDICTED_CLASS, 1.5), names.STICK_FITTED: (FITTED_CLASS, 2.0)}  # radius
 PREDICTED_RGB, FITTED_RGB = (255, 200, 0), (0, 220, 255)
+FIRST_FLUSH_S = 1.0  # video seconds in the file before the first flush (then the interval doubles)
 
 
 # Limb colours of the gait report (analysis/plots.py): a blue, b orange, the rest dark grey.
@@ -111,39 +118,70 @@ def jpeg(frame: np.ndarray, quality: int) -> bytes:
 class RerunRecorder(Recorder):
     """Logs to `<path>` (.rrd) through its own RecordingStream; `close()` flushes and finishes the file."""
 
-    def __init__(self, path: str | Path, flush_every: int = 30, jpeg_quality: int = 90,
-                 recording_id: str | None = None, serve: tuple[int, int] | None = None,
-                 connect: str | None = None) -> None:
-        """serve=(grpc port, web port): also stream live to a web viewer served on 127.0.0.1;
-        connect=URL: also stream to a running viewer (e.g. rerun+http://127.0.0.1:9876/proxy)."""
-        if flush_every < 1:
-            raise ValueError(f"flush_every must be ≥ 1 (rows wait in memory for a flush), got {flush_every}")
+    def __init__(self, path: str | Path, flush_every: int | None = None, flush_seconds: float = 10.0,
+                 chunk_bytes: int = 4 << 20, jpeg_quality: int = 90, recording_id: str | None = None,
+                 serve: tuple[int, int] | None = None, connect: str | None = None,
+                 live_every: int = 3) -> None:
+        """flush_every=N: write the file every N frames instead of the doubling schedule capped at
+        `flush_seconds` of video; chunk_bytes bounds the rows an image entity queues.
+        serve=(grpc port, web port): also stream live to a web viewer served on 127.0.0.1;
+        connect=URL: also stream to a running viewer (e.g. rerun+http://127.0.0.1:9876/proxy). The live
+        stream is a second RecordingStream of the same recording sent every `live_every` frames, so the
+        viewer follows the run while the file keeps its few chunks (footer entries held until close)."""
+        if (flush_every is not None and flush_every < 1) or live_every < 1:
+            raise ValueError(f"flush_every and live_every must be ≥ 1 (rows wait in memory for a flush), "
+                             f"got {flush_every}, {live_every}")
+        if not flush_seconds > 0 or chunk_bytes < 1:
+            raise ValueError(f"flush_seconds and chunk_bytes must be > 0, got {flush_seconds}, {chunk_bytes}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_every = flush_every
+        self.flush_seconds = flush_seconds
+        self.chunk_bytes = chunk_bytes
+        self.fps = 30.0  # until begin() says otherwise: only spaces the flushes
+        self._flushed = self._queued = 0  # frames in the file / waiting for the next flush
+        self.chunks = 0  # chunks sent so far (each holds a footer entry in memory until close)
         self.jpeg_quality = jpeg_quality
+        recording_id = recording_id or str(uuid.uuid4())
         self.rec = rr.RecordingStream("stickgait", recording_id=recording_id)
         self.rec.set_log_time_enabled(False)
-        sinks: list = [rr.FileSink(self.path)]
+        self.rec.set_sinks(rr.FileSink(self.path), default_blueprint=blueprint())
+        sinks: list = []
         if serve is not None:
             sinks.append(rr.GrpcServerSink(bind_ip="127.0.0.1", port=serve[0]))
         if connect is not None:
             sinks.append(rr.GrpcSink(connect))
-        self.rec.set_sinks(*sinks, default_blueprint=blueprint())
+        self.live, self.live_every, self.live_pending = None, live_every, PendingColumns()
+        if sinks:
+            self.live = rr.RecordingStream("stickgait", recording_id=recording_id)
+            self.live.set_log_time_enabled(False)
+            self.live.set_sinks(*sinks, default_blueprint=blueprint())
+        self._streams = [self.rec] if self.live is None else [self.rec, self.live]
         self.viewer_url = None
         if serve is not None:
             grpc = f"rerun+http://127.0.0.1:{serve[0]}/proxy"
             rr.serve_web_viewer(web_port=serve[1], open_browser=False, connect_to=grpc)
             self.viewer_url = f"http://127.0.0.1:{serve[1]}/?url={grpc}"
         self.pending = PendingColumns()
+        self._formats: dict[str, tuple] = {}  # entity → (shape, dtype) of its images, logged once
         self._last: tuple[int, float] | None = None  # frame and time of the last row written
         self._closed = False
         self._start_text: str | None = None
-        self._static()
+        for rec in self._streams:
+            self._static(rec)
 
-    def _static(self) -> None:
-        rec = self.rec
+    def _static(self, rec: rr.RecordingStream) -> None:
         rec.log("/video", annotation_context(), static=True)
+        colormaps = {names.SIGMA: "viridis", names.POTENTIAL: "turbo",
+                     **{names.dp(k): "inferno" for k in range(len(figure.NODE_NAMES))}}
+        for entity, colormap in colormaps.items():
+            rec.log(entity, rr.DepthImage.from_fields(colormap=colormap), static=True)
+        # What every row would repeat is logged once: each component of a chunk costs footer memory.
+        rec.log(names.FRAME, rr.EncodedImage.from_fields(media_type="image/jpeg"), static=True)
+        for entity, (cls, radius) in STICKS.items():
+            rec.log(entity, rr.Points2D.from_fields(class_ids=[cls], radii=[radius],
+                                                    keypoint_ids=np.arange(len(figure.NODE_NAMES))),
+                    static=True)
         for name in names.ANGLE_NAMES:
             colour = series_colour(name)
             rec.log(names.angle(name, "fitted"), rr.SeriesLines(names=f"{name} fitted", widths=2.5,
@@ -156,33 +194,50 @@ class RerunRecorder(Recorder):
 
     def begin(self, meta: dict[str, Any]) -> None:
         """Store the run metadata as static JSON text at /meta."""
-        self.rec.log(names.META, rr.TextDocument(dumps(meta)), static=True)
+        for rec in self._streams:
+            rec.log(names.META, rr.TextDocument(dumps(meta)), static=True)
+        if meta.get("fps"):
+            self.fps = float(meta["fps"])
         # Logged at the first frame's time: a line without time would be static, and a static row hides
         # every temporal row of its entity in the viewer.
         self._start_text = f"run started: {meta.get('input', '?')}"
-        self.rec.flush()  # metadata and layout first in the file, before any frame of a killed run
+        for rec in self._streams:
+            rec.flush()  # metadata and layout first in the file, before any frame of a killed run
+
+    def _add(self, entity: str, build, frame: int, time_s: float, value: Any, nbytes: int = 0) -> None:
+        """Queue one row for the file and, when live, for the live stream (the same value, not a copy)."""
+        self.pending.add(entity, build, frame, time_s, value, nbytes)
+        if self.live is not None:
+            self.live_pending.add(entity, build, frame, time_s, value)
 
     def write(self, result: FrameResult, frame: np.ndarray) -> None:
         """Queue every product of one frame; every `flush_every` frames they go to the file as chunks."""
         front, i, t = result.front, result.index, result.time_s
-        add = self.pending.add
+        add = self._add
         if self._start_text is not None:
             add(names.LOG, text_log_columns, i, t, (self._start_text, "INFO"))
             self._start_text = None
-        add(names.FRAME, jpeg_columns, i, t, jpeg(frame, self.jpeg_quality))
+        encoded = jpeg(frame, self.jpeg_quality)
+        add(names.FRAME, jpeg_columns, i, t, encoded, len(encoded))
         masks = ((names.SILHOUETTE, front.silhouette, SILHOUETTE_CLASS), (names.SKELETON, front.skeleton,
                                                                            SKELETON_CLASS))
         for entity, mask, cls in masks:
-            add(entity, segmentation_columns, i, t, mask.astype(np.uint8) * cls)
-        add(names.SIGMA, SIGMA_COLUMNS, i, t, front.sigma.astype(np.float16))
+            image = mask.view(np.uint8) * np.uint8(cls) if mask.dtype == bool else mask.astype(np.uint8) * cls
+            self._one_format(entity, rr.SegmentationImage, image)
+            add(entity, segmentation_buffer_columns, i, t, image, image.nbytes)
+        sigma = front.sigma.astype(np.float16)
+        self._one_format(names.SIGMA, rr.DepthImage, sigma)
+        add(names.SIGMA, depth_buffer_columns, i, t, sigma, sigma.nbytes)
         potential = front.potential if front.potential is not None else front.potential_squared
         if potential is not None:
-            add(names.POTENTIAL, POTENTIAL_COLUMNS, i, t, potential.astype(np.float16))
+            potential = potential.astype(np.float16)
+            self._one_format(names.POTENTIAL, rr.DepthImage, potential)
+            add(names.POTENTIAL, depth_buffer_columns, i, t, potential, potential.nbytes)
         for k, table in enumerate(result.tables or []):
-            add(names.dp(k), DP_COLUMNS, i, t, np.asarray(table, dtype=np.float32))
+            add(names.dp(k), depth_columns, i, t, np.asarray(table, dtype=np.float32))
         if result.predicted is not None:
-            add(names.STICK_PREDICTED, PREDICTED_COLUMNS, i, t, np.asarray(result.predicted, dtype=float))
-        add(names.STICK_FITTED, FITTED_COLUMNS, i, t, np.asarray(result.nodes, dtype=float))
+            add(names.STICK_PREDICTED, keypoints_columns, i, t, np.asarray(result.predicted, dtype=float))
+        add(names.STICK_FITTED, keypoints_columns, i, t, np.asarray(result.nodes, dtype=float))
         self._angles(result)
         add(names.STATUS, scalar_columns, i, t, float(names.status_code(result.status)))
         add(names.ENERGY, scalar_columns, i, t, float(result.energy))
@@ -190,25 +245,55 @@ class RerunRecorder(Recorder):
         text = f"frame {i}: {result.status}, energy {result.energy:.4g}"
         add(names.LOG, text_log_columns, i, t, (text, level))
         self.frames += 1
+        self._queued += 1
         self._last = (i, t)
-        if self.frames % self.flush_every == 0:
+        if self.live is not None and self.frames % self.live_every == 0:
+            self.live_pending.send(self.live)  # chunks go out at once: no batcher to wait for
+        if self._queued >= self.flush_interval():
             self.flush()
+        else:
+            big = [e for e in names.IMAGES if self.pending.nbytes(e) >= self.chunk_bytes]
+            if big:
+                self.chunks += self.pending.send(self.rec, big)
+
+    def _one_format(self, entity: str, archetype: type, image: np.ndarray) -> None:
+        """Log the format of `entity`'s images once, static (the frame size is fixed for a run; a static
+        value would hide a different per-row one, so a change is refused)."""
+        key = (image.shape, image.dtype)
+        known = self._formats.setdefault(entity, key)
+        if known is key:  # first image: its format goes into the file before any of its rows
+            for rec in self._streams:
+                rec.log(entity, archetype.from_fields(format=image_format(image)), static=True)
+                rec.flush()
+        elif known != key:
+            raise ValueError(f"{entity}: image size changed within a run, {known[0]} → {image.shape}")
+
+    def flush_interval(self) -> int:
+        """Frames to queue before the next flush: `flush_every`, or as many as are in the file (at least
+        FIRST_FLUSH_S, at most `flush_seconds` of video), so a killed run keeps ≥ half of its frames."""
+        if self.flush_every is not None:
+            return self.flush_every
+        first, cap = (max(1, round(s * self.fps)) for s in (FIRST_FLUSH_S, self.flush_seconds))
+        return max(1, min(cap, max(first, self._flushed)))
 
     def flush(self) -> None:
         """Send the queued rows (one chunk per entity) and wait until they are in the file."""
-        self.pending.send(self.rec)
+        self.chunks += self.pending.send(self.rec)
         self.rec.flush()
+        self._flushed += self._queued
+        self._queued = 0
+        release_freed_memory()
 
     def _angles(self, result: FrameResult) -> None:
         i, t = result.index, result.time_s
         fitted = np.concatenate([result.alpha, result.clinical]).astype(float)
         for name, v in zip(names.ANGLE_NAMES, fitted.tolist(), strict=True):
-            self.pending.add(names.angle(name, "fitted"), scalar_columns, i, t, v)
+            self._add(names.angle(name, "fitted"), scalar_columns, i, t, v)
         if result.alpha_predicted is not None:
             ap = np.asarray(result.alpha_predicted, dtype=float)
             predicted = np.concatenate([ap, figure.clinical_angles(ap)])
             for name, v in zip(names.ANGLE_NAMES, predicted.tolist(), strict=True):
-                self.pending.add(names.angle(name, "predicted"), scalar_columns, i, t, v)
+                self._add(names.angle(name, "predicted"), scalar_columns, i, t, v)
 
     def close(self) -> None:
         """Flush everything and finish the .rrd (footer included); idempotent."""
@@ -217,9 +302,14 @@ class RerunRecorder(Recorder):
         self._closed = True
         text = f"run finished: {self.frames} frames"
         if self._last is not None:  # at the last frame's time, like every frame's log line
-            self.pending.add(names.LOG, text_log_columns, *self._last, (text, "INFO"))
+            self._add(names.LOG, text_log_columns, *self._last, (text, "INFO"))
         else:  # no frame: the run's only lines, static is harmless
             for line in filter(None, (self._start_text, text)):
-                self.rec.log(names.LOG, rr.TextLog(line, level="INFO"), static=True)
+                for rec in self._streams:
+                    rec.log(names.LOG, rr.TextLog(line, level="INFO"), static=True)
         self.flush()
+        if self.live is not None:
+            self.live_pending.send(self.live)
+            self.live.flush()
+            self.live.disconnect()
         self.rec.disconnect()

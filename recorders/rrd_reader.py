@@ -175,15 +175,28 @@ def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return table, meta
 
 
+def static_formats(store, entity: str) -> dict[str, dict]:
+    """The image formats logged once, static, for `entity` (images of one size all run carry no format
+    column), by archetype column name ('SegmentationImage:format', …)."""
+    out = {}
+    for ch in store.stream().filter(content=entity, is_static=True):
+        batch = ch.to_record_batch()
+        for name in batch.column_names:
+            if name.endswith("Image:format"):
+                out[name] = batch.column(name)[batch.num_rows - 1].as_py()[0]
+    return out
+
+
 def read_rrd_field(path: Path, entity: str, frame: int) -> np.ndarray:
     """One logged image of frame `frame`: JPEG frame (BGR), mask (bool), field / DP table (as logged)."""
     store = open_rrd(path)
+    formats = static_formats(store, entity)
     for ch in store.stream().filter(content=entity, is_static=False):
         batch = ch.to_record_batch()
         rows = np.flatnonzero(batch.column("frame").to_numpy() == frame)
         if not len(rows):
             continue
-        image = decode_row(batch, int(rows[-1]))
+        image = decode_row(batch, int(rows[-1]), formats)
         if image is not None:
             return image
     raise InputError(path, f"no {entity} at frame {frame}")
@@ -196,11 +209,12 @@ def read_rrd_fields(path: Path, entity: str, frames: Iterable[int]) -> dict[int,
     if not wanted:
         return out
     store = open_rrd(path)
+    formats = static_formats(store, entity)
     for ch in store.stream().filter(content=entity, is_static=False):
         batch = ch.to_record_batch()
         column = batch.column("frame").to_numpy()
         for frame in sorted((wanted - out.keys()) & set(column.tolist())):
-            image = decode_row(batch, int(np.flatnonzero(column == frame)[-1]))
+            image = decode_row(batch, int(np.flatnonzero(column == frame)[-1]), formats)
             if image is not None:
                 out[frame] = image
         if len(out) == len(wanted):
@@ -208,15 +222,19 @@ def read_rrd_fields(path: Path, entity: str, frames: Iterable[int]) -> dict[int,
     return {k: out[k] for k in sorted(out)}
 
 
-def decode_row(batch: pa.RecordBatch, row: int) -> np.ndarray | None:
-    """The image in row `row` of an image entity's chunk (None if the chunk holds no image column)."""
+def decode_row(batch: pa.RecordBatch, row: int, formats: dict[str, dict] | None = None) -> np.ndarray | None:
+    """The image in row `row` of an image entity's chunk (None if the chunk holds no image column); its
+    format from the chunk, else from the entity's static `formats` (static_formats)."""
     cols = batch.column_names
     if "EncodedImage:blob" in cols:
         blob = np.array(batch.column("EncodedImage:blob")[row].as_py()[0], dtype=np.uint8)
         return cv2.imdecode(blob, cv2.IMREAD_UNCHANGED)
     for arch in ("SegmentationImage", "DepthImage"):
         if f"{arch}:buffer" in cols:
-            fmt = batch.column(f"{arch}:format")[row].as_py()[0]
+            name = f"{arch}:format"
+            fmt = batch.column(name)[row].as_py()[0] if name in cols else (formats or {}).get(name)
+            if fmt is None:
+                return None
             buf = np.array(batch.column(f"{arch}:buffer")[row].as_py()[0], dtype=np.uint8)
             image = buf.view(CHANNEL_DTYPES[fmt["channel_datatype"]]).reshape(fmt["height"], fmt["width"])
             return image > 0 if arch == "SegmentationImage" else image

@@ -234,6 +234,186 @@ def test_rrd_chunks_follow_the_frames_not_the_clock(run, tmp_path):
     assert_table_equal(table, expected_table(results), n)
 
 
+def cycled(results, frames, n: int):
+    """n (result, frame) pairs: the run's results repeated, renumbered and re-timed at 30 fps."""
+    import copy
+
+    for i in range(n):
+        r = copy.copy(results[i % len(results)])
+        r.index, r.time_s = i, i / 30.0
+        yield r, frames[i % len(frames)]
+
+
+def chunk_frames(path: Path, entity: str) -> list[list[int]]:
+    """The frames of each temporal chunk of `entity` in a finished .rrd, in frame order."""
+    from recorders.rrd_reader import open_store
+
+    chunks = [ch.to_record_batch().column("frame").to_pylist()
+              for ch in open_store(path).stream().filter(content=entity, is_static=False)]
+    return sorted(chunks)
+
+
+def test_rrd_rows_go_out_after_as_much_video_as_the_file_holds(run, tmp_path):
+    """Without flush_every a flush comes after 1 s of video, then after as many frames as the file holds
+    (so a killed run keeps ≥ half of them), at most `flush_seconds` apart; between flushes an image entity
+    goes out on its own when its rows reach `chunk_bytes`. Here fps 4 (first flush after 4 frames), the cap
+    2 s = 8 frames, and chunk_bytes = 3 σ images (6 masks): 28 frames give flushes after frames 4, 8, 16, 24
+    and the close."""
+    from recorders import names
+
+    scene, results, _ = run
+    n, sigma = 28, results[0].front.sigma.astype(np.float16).nbytes
+    path = tmp_path / "schedule.rrd"
+    pairs = list(cycled(results, scene.frames, n))
+    with RerunRecorder(path, flush_seconds=2.0, chunk_bytes=3 * sigma) as rec:
+        rec.begin({**meta_of(results), "fps": 4.0})
+        for r, f in pairs:
+            rec.write(r, f)
+    assert_rerun_cli_accepts(path)
+    spans = [list(range(a, b)) for a, b in ((0, 4), (4, 8), (8, 16), (16, 24), (24, 28))]
+    for entity in (names.STATUS, names.STICK_FITTED, names.angle("knee_flex_a", "fitted"), names.dp(9),
+                   names.FRAME):  # a JPEG frame is far below chunk_bytes
+        assert chunk_frames(path, entity) == spans, entity
+    sigma_chunks = [[0, 1, 2], [3], [4, 5, 6], [7], [8, 9, 10], [11, 12, 13], [14, 15], [16, 17, 18],
+                    [19, 20, 21], [22, 23], [24, 25, 26], [27]]
+    for entity in (names.SIGMA, names.POTENTIAL):  # float16, as big as σ: 3 rows reach chunk_bytes
+        assert chunk_frames(path, entity) == sigma_chunks, entity
+    mask_chunks = [list(range(a, b)) for a, b in ((0, 4), (4, 8), (8, 14), (14, 16), (16, 22), (22, 24),
+                                                  (24, 28))]
+    assert chunk_frames(path, names.SILHOUETTE) == mask_chunks  # uint8: 6 rows reach chunk_bytes
+    table, _ = read_recording(path)
+    assert_table_equal(table, expected_table([r for r, _ in pairs]))
+    np.testing.assert_array_equal(read_field(path, "sigma", 13), pairs[13][0].front.sigma.astype(np.float16))
+
+
+def test_live_stream_follows_the_run_while_the_file_waits(run, tmp_path):
+    """A live viewer gets rows every `live_every` frames from a second stream of the same recording, while
+    the file keeps its own, few flushes (here: none yet). A `rerun --save` receiver stands in for the
+    viewer."""
+    import os
+    import signal
+    import socket
+    import time
+    import warnings
+
+    if not RERUN.exists():
+        pytest.skip("the rerun CLI is not installed")
+    scene, results, _ = run
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    saved = tmp_path / "received.rrd"
+    receiver = subprocess.Popen([str(RERUN), "--port", str(port), "--save", str(saved)],  # a wrapper and
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,  # the binary: stop
+                                start_new_session=True)  # both by their process group
+    try:
+        deadline = time.monotonic() + 30
+        def listening() -> bool:
+            with socket.socket() as probe:
+                return probe.connect_ex(("127.0.0.1", port)) == 0
+
+        while not listening():
+            assert time.monotonic() < deadline and receiver.poll() is None, "the receiver did not start"
+            time.sleep(0.1)
+        with RerunRecorder(tmp_path / "file.rrd", connect=f"rerun+http://127.0.0.1:{port}/proxy",
+                           live_every=3) as rec:
+            rec.begin(meta_of(results))
+            for r, f in zip(results[:13], scene.frames[:13], strict=True):
+                rec.write(r, f)
+            got: list = []
+            while time.monotonic() < deadline and len(got) < 12:
+                time.sleep(0.3)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # the receiver's file has no footer yet
+                    try:
+                        got = list(read_recording(saved)[0]["frame"])
+                    except InputError:  # nothing complete yet
+                        pass
+            assert got == list(range(12)) and rec.chunks == 0  # 4 live sends of 3 frames; the file: none
+        table, meta = read_recording(tmp_path / "file.rrd")
+        assert list(table["frame"]) == list(range(13)) and meta["complete"]
+    finally:
+        os.killpg(receiver.pid, signal.SIGTERM)
+        receiver.wait(timeout=30)
+
+
+def test_rrd_constant_components_are_logged_once(run):
+    """What every row would repeat (colormaps, the fixed frame size's image formats, the JPEG media type,
+    the sticks' class, keypoint ids and radius) is one static value, not a column of every chunk: each
+    component of a chunk costs footer memory until close, and building a colormap per row cost more than
+    the image."""
+    from recorders import names
+    from recorders.rrd_reader import open_store
+
+    store = open_store(path_of(run[2], "rrd"))
+    once = {names.SIGMA: ("DepthImage:colormap", "DepthImage:format"),
+            names.POTENTIAL: ("DepthImage:colormap", "DepthImage:format"),
+            names.SILHOUETTE: ("SegmentationImage:format",), names.SKELETON: ("SegmentationImage:format",),
+            names.FRAME: ("EncodedImage:media_type",),
+            **{e: ("Points2D:class_ids", "Points2D:keypoint_ids", "Points2D:radii")
+               for e in (names.STICK_FITTED, names.STICK_PREDICTED)},
+            **{names.dp(k): ("DepthImage:colormap",) for k in range(len(NODE_NAMES))}}  # sizes vary
+    for entity, components in once.items():
+        static = set().union(*(ch.to_record_batch().column_names
+                               for ch in store.stream().filter(content=entity, is_static=True)))
+        temporal = set().union(*(ch.to_record_batch().column_names
+                                 for ch in store.stream().filter(content=entity, is_static=False)))
+        assert set(components) <= static and not set(components) & temporal, entity
+    assert "DepthImage:format" in set().union(*(ch.to_record_batch().column_names for ch in
+                                                 store.stream().filter(content=names.dp(3), is_static=False)))
+
+
+def test_mcap_writer_memory_does_not_grow_with_its_chunks(run, tmp_path):
+    """The mcap Writer keeps an index of every chunk for the summary (~5 KB of Python objects each, the
+    MCAP's share of a long run's growing memory); the recorder keeps them in a temporary file instead,
+    and the summary still indexes every chunk."""
+    import tracemalloc
+
+    from mcap.reader import make_reader
+
+    scene, results, _ = run
+    path = tmp_path / "many_chunks.mcap"
+    rec = McapRecorder(path, flush_every=2)  # a chunk every 2 frames
+    marks = []
+    tracemalloc.start()
+    try:
+        with rec:
+            rec.begin(meta_of(results))
+            for r, f in cycled(results, scene.frames, 60):
+                rec.write(r, f)
+                if r.index + 1 in (20, 60):
+                    marks.append(tracemalloc.get_traced_memory()[0])
+    finally:
+        tracemalloc.stop()
+    per_chunk = (marks[1] - marks[0]) / 20
+    assert per_chunk < 256, per_chunk  # a chunk's index record alone is ~0.5 KB
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert len(summary.chunk_indexes) == 30 and summary.statistics.chunk_count == 30
+    assert_rerun_cli_accepts(path)
+    table, _ = read_recording(path)
+    assert list(table["frame"]) == list(range(60))
+
+
+def test_freed_heap_memory_goes_back_to_the_os():
+    """Blocks freed between live ones stay in glibc's arenas (resident) until trimmed: the sinks trim at
+    every flush, or a long run's memory creeps up although nothing is kept."""
+    from recorders.heap import release_freed_memory
+
+    def resident_mb() -> float:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * 4096 / 1e6
+
+    if not Path("/proc/self/statm").exists() or not release_freed_memory():
+        pytest.skip("needs glibc's malloc_trim and /proc")
+    blocks = [bytearray(b"x" * 60_000) for _ in range(2000)]  # 120 MB below the mmap threshold
+    del blocks[::2], blocks[::2], blocks[::2]  # keep every 8th: the freed ones sit between live ones
+    before = resident_mb()
+    assert release_freed_memory()
+    assert before - resident_mb() > 50, (before, resident_mb())
+    del blocks
+
+
 def cut_mcap(results, frames, tmp_path: Path) -> Path:
     """An .mcap of the run in chunks of 4 frames, cut at 60 % of its bytes (as a killed run leaves it)."""
     out = tmp_path / "cut.mcap"
@@ -268,7 +448,9 @@ def test_truncated_rrd_yields_the_frames_before_the_cut(run, tmp_path):
             rec.write(r, f)
     data = path.read_bytes()
     counts = []
-    for size in (len(data) * 3 // 10, len(data) * 6 // 10, len(data) - 100):  # the last: inside the footer
+    # the layout and the static values (colormaps, formats, series styles) fill the first ~25 % of the file:
+    # cuts at 40 % and 70 % fall after the first and the third flush of 4 frames; the last inside the footer
+    for size in (len(data) * 4 // 10, len(data) * 7 // 10, len(data) - 100):
         cut = tmp_path / f"cut_{size}.rrd"
         cut.write_bytes(data[:size])
         with pytest.warns(RecoveredWarning, match=r"recovered \d+ frames"):

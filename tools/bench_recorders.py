@@ -5,7 +5,9 @@ Tracks the bundled 90-frame scene once, then writes its results through each rec
 with each frame format) and through all three at once. CPU ms/frame counts every thread of the process
 (rerun encodes and writes on its own threads), so on one core it is what the recorders take from tracking.
 With --long N, writes N frames (the 90 results cycled, renumbered) through all three and prints the
-resident memory every N/6 frames, its growth per frame, and the indexes that grow with the file.
+resident memory (lowest and highest of samples every 10 frames) in twelve windows, its growth per frame
+(least-squares lines through the windows), the indexes that grow with the file, and how long the readers
+take over the long files.
 --pace FPS spaces the writes as a tracker running at FPS would (memory used to grow with wall time).
 """
 
@@ -23,10 +25,12 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 
 from recorders.base import FanOut  # noqa: E402
 from recorders.mcap_sink import McapRecorder  # noqa: E402
 from recorders.poses_recorder import PosesRecorder  # noqa: E402
+from recorders.readers import read_field, read_recording  # noqa: E402
 from recorders.rerun_sink import RerunRecorder  # noqa: E402
 from recorders.rrd_reader import complete_prefix  # noqa: E402
 from tracker.evaluation import track_scene  # noqa: E402
@@ -62,10 +66,12 @@ def frames_of(results, frames, n: int):
 
 
 def write(rec, results, frames, n: int, meta: dict, pace: float = 0.0, every: int = 0,
-          marks: list[float] | None = None) -> tuple[float, float]:
-    """Write n frames through `rec` (closing it); (wall s, CPU s), pauses excluded. Every `every` frames
-    print the memory and append it to `marks`."""
+          marks: list[tuple[float, float]] | None = None) -> tuple[float, float]:
+    """Write n frames through `rec` (closing it); (wall s, CPU s), pauses excluded. The memory is sampled
+    every 10 frames; every `every` frames the window's lowest and highest sample are printed and appended
+    to `marks` (a single sample depends on where it falls between flushes: ±10 MB)."""
     wall = cpu = 0.0
+    window: list[float] = []
     t0, c0 = time.perf_counter(), time.process_time()
     with rec:
         rec.begin(meta)
@@ -76,13 +82,25 @@ def write(rec, results, frames, n: int, meta: dict, pace: float = 0.0, every: in
                 cpu += time.process_time() - c0
                 time.sleep(max(0.0, 1.0 / pace - (time.perf_counter() - t0)))
                 t0, c0 = time.perf_counter(), time.process_time()
-            if every and (r.index + 1) % every == 0:
-                now = rss_mb()
+            if every and (r.index + 1) % 10 == 0:
+                window.append(rss_mb())
+            if every and (r.index + 1) % every == 0 and window:
+                low, high = min(window), max(window)
+                window.clear()
                 if marks is not None:
-                    marks.append(now)
+                    marks.append((low, high))
                 print(f"  {r.index + 1:6d} frames: {wall + time.perf_counter() - t0:7.1f} s written, "
-                      f"memory {now:6.0f} MB (peak {peak_mb():4.0f})", flush=True)
+                      f"memory {low:4.0f}–{high:4.0f} MB (peak {peak_mb():4.0f})", flush=True)
     return wall + time.perf_counter() - t0, cpu + time.process_time() - c0
+
+
+def growth(marks: list[tuple[float, float]], step: int) -> str:
+    """KB/frame of the windows' lows and highs: least-squares lines through all windows but the first."""
+    if len(marks) < 3:
+        return "too short to tell"
+    at = step * np.arange(2, len(marks) + 1)
+    lows, highs = (np.polyfit(at, [m[k] for m in marks[1:]], 1)[0] * 1e3 for k in (0, 1))
+    return f"{lows:.2f} KB/frame (lows), {highs:.2f} KB/frame (highs)"
 
 
 def mcap_indexes(path: Path) -> str:
@@ -117,21 +135,28 @@ def main() -> None:
                           scene.frames, n, meta)
         print(f" all three: {1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
         if args.long:
-            step = max(1, args.long // 6)
+            step = max(1, args.long // 12)
             print(f"long run: {args.long} frames through all three"
                   + (f", paced at {args.pace:g} fps" if args.pace else ""))
             start = rss_mb()
             sink = FanOut(*(make(out / f"long.{fmt}") for fmt, make in MAKERS.items()))
-            marks: list[float] = []
+            marks: list[tuple[float, float]] = []
             wall, cpu = write(sink, results, scene.frames, args.long, meta, args.pace, step, marks)
-            slope = (marks[-1] - marks[0]) * 1e3 / (args.long - step) if len(marks) > 1 else float("nan")
-            print(f"  memory growth {slope:.2f} KB/frame from frame {step} to {args.long} "
-                  f"(before the run {start:.0f} MB); {1000 * cpu / args.long:.2f} ms/frame CPU")
-            sizes = {fmt: (out / f"long.{fmt}").stat().st_size / 1e6 for fmt in MAKERS}
-            print("  files: " + ", ".join(f"{k} {v:.0f} MB" for k, v in sizes.items()))
+            print(f"  memory growth from frame {2 * step} to {args.long}: {growth(marks, step)} (before the "
+                  f"run {start:.0f} MB, peak {peak_mb():.0f} MB with the close); "
+                  f"{1000 * cpu / args.long:.2f} ms/frame CPU, {wall:.0f} s")
+            sizes = {fmt: (out / f"long.{fmt}").stat().st_size for fmt in MAKERS}
+            print("  files: " + ", ".join(f"{k} {v / 1e6:.0f} MB ({v / args.long / 1024:.1f} KiB/frame)"
+                                          for k, v in sizes.items()))
             _, messages, _ = complete_prefix(out / "long.rrd")
             print(f"  indexes: rrd {messages} messages (chunks, each with an entry in the footer's manifest, "
                   f"held in memory until close); mcap {mcap_indexes(out / 'long.mcap')}")
+            for fmt in ("rrd", "mcap"):
+                t0 = time.perf_counter()
+                table, _ = read_recording(out / f"long.{fmt}")
+                field = read_field(out / f"long.{fmt}", "sigma", args.long // 2)
+                print(f"  read back {fmt}: {len(table['frame'])} frames' table and one σ field "
+                      f"({field.dtype}) in {time.perf_counter() - t0:.1f} s")
 
 
 if __name__ == "__main__":
