@@ -308,7 +308,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     if args.recording.suffix.lower() not in (".rrd", ".mcap"):
         raise InputError(args.recording, "the viewer opens .rrd and .mcap recordings")
     read_recording(args.recording)  # a damaged file gets its one-line error here, not in the viewer
-    url = f"http://127.0.0.1:{args.web_port}"
+    # The page must be told where the data is, or it opens on its welcome screen.
+    url = f"http://127.0.0.1:{args.web_port}/?url=rerun%2Bhttp://127.0.0.1:{args.grpc_port}/proxy"
     print(f"serving {args.recording} to the web viewer at {url} (Ctrl-C to stop)", flush=True)
     cmd = [rerun_cli(), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(args.web_port),
            "--port", str(args.grpc_port), str(args.recording)]

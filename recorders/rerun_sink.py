@@ -161,7 +161,8 @@ class RerunRecorder(Recorder):
         if serve is not None:
             grpc = f"rerun+http://127.0.0.1:{serve[0]}/proxy"
             rr.serve_web_viewer(web_port=serve[1], open_browser=False, connect_to=grpc)
-            self.viewer_url = f"http://127.0.0.1:{serve[1]}/?url={grpc}"
+            # '+' in a query string would read as a space
+            self.viewer_url = f"http://127.0.0.1:{serve[1]}/?url={grpc.replace('+', '%2B')}"
         self.pending = PendingColumns()
         self._formats: dict[str, tuple] = {}  # entity → (shape, dtype) of its images, logged once
         self._last: tuple[int, float] | None = None  # frame and time of the last row written

@@ -165,13 +165,15 @@ def wait_for_http(port: int, proc: subprocess.Popen, timeout: float = 60) -> int
 def test_view_serves_a_recording_on_localhost(scene_dir, tmp_path):
     tracked = run_cli("track", scene_dir, "--out", tmp_path, "--name", "v", "--no-mcap", "--no-csv")
     assert tracked.returncode == 0, tracked.stderr
-    web = free_port()
-    proc = start_cli("view", tmp_path / "v.rrd", "--web-port", web, "--grpc-port", free_port())
+    web, grpc = free_port(), free_port()
+    proc = start_cli("view", tmp_path / "v.rrd", "--web-port", web, "--grpc-port", grpc)
     try:
         assert wait_for_http(web, proc) == 200
     finally:
         proc.terminate()
-        proc.wait(timeout=30)
+        out, _ = proc.communicate(timeout=30)
+    # the printed address tells the page where the data is (without it the page shows a welcome screen)
+    assert f"http://127.0.0.1:{web}/?url=rerun%2Bhttp://127.0.0.1:{grpc}/proxy" in out
     time.sleep(0.5)
     with pytest.raises(OSError):  # the viewer went down with stickgait
         urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2)
@@ -201,6 +203,6 @@ def test_track_serves_a_live_view(scene_dir, tmp_path):
     finally:
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
-    assert "live view: http://127.0.0.1:" in out
+    assert f"live view: http://127.0.0.1:{web}/?url=rerun%2Bhttp://127.0.0.1:" in out
     recorded, meta = read_recording(tmp_path / "live.rrd")
     assert list(recorded["frame"]) == list(range(12)) and meta["complete"]
