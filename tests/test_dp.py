@@ -17,7 +17,7 @@ from tracker.figure import (
     stick_lengths,
     wrap_deg,
 )
-from tracker.stick_energy import bilinear, pair_energy_table, stick_energy
+from tracker.stick_energy import bilinear, pair_energy_table, pair_rtol, stick_energy
 
 FREE = np.tile([-180.0, 180.0], (N_STICKS, 1))
 SMALL_LENGTHS = np.array([6.0, 9, 9, 8, 8, 18, 12, 12, 12, 12])
@@ -53,7 +53,17 @@ def small_instance(seed: int):
     return potential, random_areas(rng, nodes), nodes
 
 
-def brute_force(potential, areas, constraints):
+def stick_table(potential, a: SearchArea, b: SearchArea, n: int, outside: float, nominal=None, method="fast"):
+    """Energies of every pair a → b as the DP method under test forms them: "fast" the float32-product
+    pair table (the DP is exact for those tables, so brute force over them must match it to float64
+    rounding), "pairwise" the scalar float64 definition."""
+    if method == "fast":
+        return pair_energy_table(potential, a.xs(), a.ys(), b.xs(), b.ys(), n, outside, nominal)
+    return np.array([[stick_energy(potential, p, q, n, outside, nominal) for q in b.points()]
+                     for p in a.points()])
+
+
+def brute_force(potential, areas, constraints, method="fast"):
     """Every combination of candidates: (energy per stick (10, N), feasible per constraint, index (11, N))."""
     pts = [a.points() for a in areas]
     n = constraints.samples()
@@ -64,7 +74,7 @@ def brute_force(potential, areas, constraints):
     theta = np.empty_like(energy)
     for k in range(1, N_NODES):
         u, j = PARENT[k], k - 1
-        table = np.array([[stick_energy(potential, p, q, n[j], outside) for q in pts[k]] for p in pts[u]])
+        table = stick_table(potential, areas[u], areas[k], n[j], outside, method=method)
         energy[j] = table[idx[u], idx[k]]
         vec = pts[k][idx[k]] - pts[u][idx[u]]
         length = np.sqrt(vec[:, 0] ** 2 + vec[:, 1] ** 2)
@@ -99,10 +109,17 @@ def brute_tables(energy, length_ok, angle_ok, idx, areas):
 
 
 def check_against_brute(potential, areas, constraints):
-    energy, length_ok, angle_ok, idx = brute_force(potential, areas, constraints)
+    """Both DP methods against a brute force over the same tables (float64 sums: rtol 1e-9)."""
+    for method in ("pairwise", "fast"):
+        out = check_method_against_brute(potential, areas, constraints, method)
+    return out
+
+
+def check_method_against_brute(potential, areas, constraints, method):
+    energy, length_ok, angle_ok, idx = brute_force(potential, areas, constraints, method)
     total = np.where(length_ok.all(axis=0) & angle_ok.all(axis=0), energy.sum(axis=0), np.inf)
     best = int(np.argmin(total))
-    result = solve(potential, areas, constraints)
+    result = solve(potential, areas, constraints, method)
     assert result.energy == pytest.approx(total[best], rel=1e-9)
     assert np.array_equal(result.index, idx[:, best])
     assert np.allclose(result.stick_energy, energy[:, best], rtol=1e-9)
@@ -128,7 +145,9 @@ def test_pair_table_matches_scalar_energy():
     a, b = SearchArea((-3.3, 2.2), 1.7, (3, 4)), SearchArea((25.1, 20.6), 2.5, (2, 3))
     table = pair_energy_table(potential, a.xs(), a.ys(), b.xs(), b.ys(), 23, 0.9)
     ref = np.array([[stick_energy(potential, p, q, 23, 0.9) for q in b.points()] for p in a.points()])
-    assert np.allclose(table, ref, rtol=1e-13, atol=0)
+    # float32 products: within the bound pair_rtol derives (not float64's ~1e-15)
+    assert np.allclose(table, ref, rtol=pair_rtol(23), atol=0)
+    assert pair_rtol(23) < 4e-6
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -256,10 +275,12 @@ def test_fast_equals_pairwise_realistic():
     fast, ref = solve(potential, areas, cons), solve(potential, areas, cons, method="pairwise")
     assert np.isfinite(fast.energy)
     assert np.array_equal(fast.nodes, ref.nodes)
-    assert fast.energy == pytest.approx(ref.energy, rel=1e-12)
+    # fast's stick tables are float32 products (pair_rtol of the most samples bounds each, so their sums)
+    rtol = pair_rtol(max(cons.samples()))
+    assert fast.energy == pytest.approx(ref.energy, rel=rtol)
     for a, b in zip(fast.tables, ref.tables, strict=True):
         assert np.array_equal(np.isinf(a), np.isinf(b))
-        assert np.allclose(a[np.isfinite(a)], b[np.isfinite(b)], rtol=1e-12)
+        assert np.allclose(a[np.isfinite(a)], b[np.isfinite(b)], rtol=rtol, atol=0)
     alpha = angles_from_nodes(fast.nodes, 1)
     assert ((alpha >= cons.angles[:, 0]) & (alpha <= cons.angles[:, 1])).all()
     length = stick_lengths(fast.nodes)
@@ -281,6 +302,26 @@ def test_tables_are_consistent():
         assert result.tables[i].shape == areas[i].shape
 
 
+def nominal_brute_force(potential, areas, cons, unary, lengths, method):
+    """Total energy + priors of every combination (inf where a length is out of range), and the index."""
+    pts = [a.points() for a in areas]
+    n, outside = cons.samples(), float(potential.max())
+    idx = np.indices([len(p) for p in pts]).reshape(N_NODES, -1)
+    total = np.zeros(idx.shape[1])
+    feasible = np.ones(idx.shape[1], bool)
+    for k in range(1, N_NODES):
+        u, j = PARENT[k], k - 1
+        table = stick_table(potential, areas[u], areas[k], n[j], outside, lengths[j], method)
+        total += table[idx[u], idx[k]]
+        vec = pts[k][idx[k]] - pts[u][idx[u]]
+        length = np.hypot(vec[:, 0], vec[:, 1])
+        feasible &= (length >= cons.lengths[j, 0]) & (length <= cons.lengths[j, 1])
+    for i, cost in enumerate(unary):
+        if cost is not None:
+            total += cost.ravel()[idx[i]]
+    return np.where(feasible, total, np.inf), idx
+
+
 @pytest.mark.parametrize("seed", [5, 6])
 def test_nominal_lengths_and_unary_priors_equal_brute_force(seed):
     """Length-neutral energies (h_j × mean P) plus per-node prior costs: still the exact optimum."""
@@ -290,29 +331,12 @@ def test_nominal_lengths_and_unary_priors_equal_brute_force(seed):
     cons = Constraints(np.stack([lengths * 0.8, lengths * 1.25], 1), FREE, 1, 1.0, nominal=lengths)
     unary = [rng.uniform(0, 2.0, a.shape) for a in areas]
     unary[3] = None
-    pts = [a.points() for a in areas]
-    n, outside = cons.samples(), float(potential.max())
-    idx = np.indices([len(p) for p in pts]).reshape(N_NODES, -1)
-    total = np.zeros(idx.shape[1])
-    feasible = np.ones(idx.shape[1], bool)
-    for k in range(1, N_NODES):
-        u, j = PARENT[k], k - 1
-        table = np.array([[stick_energy(potential, p, q, n[j], outside, lengths[j]) for q in pts[k]]
-                          for p in pts[u]])
-        total += table[idx[u], idx[k]]
-        vec = pts[k][idx[k]] - pts[u][idx[u]]
-        length = np.hypot(vec[:, 0], vec[:, 1])
-        feasible &= (length >= cons.lengths[j, 0]) & (length <= cons.lengths[j, 1])
-    for i, cost in enumerate(unary):
-        if cost is not None:
-            total += cost.ravel()[idx[i]]
-    total = np.where(feasible, total, np.inf)
-    best = int(np.argmin(total))
-    result = solve(potential, areas, cons, unary=unary)
-    assert result.energy == pytest.approx(total[best], rel=1e-9)
-    assert np.array_equal(result.index, idx[:, best])
-    plain = solve(potential, areas, cons, method="pairwise", unary=unary)
-    assert np.array_equal(plain.index, result.index)
+    for method in ("fast", "pairwise"):  # each against a brute force over its own tables
+        total, idx = nominal_brute_force(potential, areas, cons, unary, lengths, method)
+        best = int(np.argmin(total))
+        result = solve(potential, areas, cons, method=method, unary=unary)
+        assert result.energy == pytest.approx(total[best], rel=1e-9)
+        assert np.array_equal(result.index, idx[:, best])
     # The priors change the answer on these instances, so they are really in the sum.
     assert not np.array_equal(solve(potential, areas, cons).index, result.index)
 

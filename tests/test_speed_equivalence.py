@@ -190,3 +190,36 @@ def test_prior_costs_equal_the_per_point_definition():
             d = area.points() - p
             want = (weight * (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) / max(r, 1.0) ** 2).reshape(area.shape)
             assert got.shape == area.shape and np.array_equal(_bits(got), _bits(want))
+
+
+def test_whole_pixel_shift_reuses_the_lerp_weights_exactly():
+    """Grids and field moved together by whole pixels give the very same table, from the cached weights."""
+    rng = np.random.default_rng(4)
+    potential = rng.random((50, 60)).astype(np.float32)
+    moved = np.ones((57, 63), np.float32)
+    moved[7:, 3:] = potential
+    a, b = SearchArea((20.0, 10.0), 2.0, (4, 5)), SearchArea((24.0, 30.0), 1.0, (3, 3))
+    a2, b2 = SearchArea((23.0, 17.0), 2.0, (4, 5)), SearchArea((27.0, 37.0), 1.0, (3, 3))
+    _clear_caches()
+    ref = pair_energy_table(potential, a.xs(), a.ys(), b.xs(), b.ys(), 19, 1.0)
+    held = len(stick_energy._LERP)
+    got = pair_energy_table(moved, a2.xs(), a2.ys(), b2.xs(), b2.ys(), 19, 1.0)
+    assert len(stick_energy._LERP) == held == 2  # one per axis, reused
+    assert np.array_equal(got, ref)
+
+
+def test_leader_ties_within_table_rounding_keep_the_tracked_labelling():
+    """Two labellings whose summed energies differ by less than the float32 tables' rounding are a tie
+    (the first keeps the lead); a real difference still decides."""
+    from types import SimpleNamespace
+
+    from tracker.stick_energy import pair_rtol
+    from tracker.tracking import Tracker
+
+    t = Tracker(np.zeros((40, 30, 3), np.uint8), 25.0)
+    rtol = pair_rtol(max(max(h._constraints().samples()) for h in t.hyps))
+    first = np.array([3.0, 4.0])
+    # the second cheaper by a relative gap g: a tie (first leads) up to 2·rtol, the second past it
+    for g, leader in ((rtol, 0), (10 * rtol, 1), (-10 * rtol, 0), (0.0, 0)):
+        t.held = [[SimpleNamespace(energy=v) for v in row] for row in (first, first * (1 - g))]
+        assert t._leader() == leader

@@ -22,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tracker.dp import Constraints, SearchArea, solve  # noqa: E402
 from tracker.figure import N_NODES, PARENT, nodes_from_angles  # noqa: E402
+from tracker.stick_energy import pair_rtol  # noqa: E402
 
 LENGTHS = np.array([17.0, 28, 28, 22, 22, 44, 37, 37, 37, 37])
 ALPHA = np.array([5.0, 25, -20, 40, 30, -8, 25, -15, -30, -5])
@@ -65,12 +66,15 @@ def main() -> None:
     potential, areas, constraints = default_case()
     ref, ref_ms = time_solve(potential, areas, constraints, "pairwise", 1)
     fast, fast_ms = time_solve(potential, areas, constraints, "fast", args.repeat)
-    same = np.array_equal(ref.nodes, fast.nodes) and abs(ref.energy - fast.energy) <= 1e-12 * abs(ref.energy)
+    # fast's stick tables are float32 products: energies agree to the bound stick_energy.pair_rtol derives
+    rtol = pair_rtol(max(constraints.samples()))
+    same = np.array_equal(ref.nodes, fast.nodes) and abs(ref.energy - fast.energy) <= rtol * abs(ref.energy)
     print(f"areas: {areas[0].shape} head, {areas[1].shape} others; energy {fast.energy:.6f}")
     print(f"pairwise {ref_ms:9.1f} ms")
     print(f"fast     {fast_ms:9.2f} ms")
     print(f"ratio    {ref_ms / fast_ms:9.0f}x")
-    print(f"agree    {same} (|Δenergy| = {abs(ref.energy - fast.energy):.2e})")
+    gap = abs(ref.energy - fast.energy)
+    print(f"agree    {same} (|Δenergy| = {gap:.2e}, float32 bound {rtol * abs(ref.energy):.2e})")
     if not same:
         raise SystemExit(1)
 

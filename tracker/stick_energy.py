@@ -4,14 +4,31 @@
 and ``P = outside`` beyond the image. With a nominal length h the factor |q − p| becomes h: the
 energy is then h × the mean potential along the stick and no longer rewards a stick for being short.
 :func:`stick_energy` is the definition (one stick); :func:`pair_energy_table` computes it for every
-pair of two axis-aligned grids at once and agrees with it to rounding.
+pair of two axis-aligned grids at once, its products in float32 (half the time of float64 on the
+tracker's biggest step): it agrees with the definition to float32 rounding (see pair_rtol), and the DP
+is exact for the tables it is given.
 """
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 
 import numpy as np
+
+TABLE_DTYPE = np.float32  # products of pair_energy_table; the potential is float32 already
+_U32 = 2.0**-24  # unit roundoff of float32
+
+
+def pair_rtol(n: int) -> float:
+    """Relative error bound of a pair_energy_table entry of n samples against stick_energy.
+
+    Each sample adds 4 terms w_y·P·w_x: the two weights and P are rounded to float32 once each (3u),
+    the horizontal product and its 2-term sum 2u, the vertical product u, and the sum of the 2n
+    vertical terms at most (2n − 1)u: |err| ≤ (2n + 6)·u·Σ|terms| to first order, and Σ|terms| is the
+    entry itself for P ≥ 0 (float64 rounding, ~1e-16 n, is far below).
+    """
+    return (2 * n + 6) * _U32
 
 
 def sample_fractions(n: int) -> np.ndarray:
@@ -77,8 +94,8 @@ def _lerp_matrix(offset: np.ndarray, frac: np.ndarray, size: int) -> np.ndarray:
 
 
 _LERP: OrderedDict = OrderedDict()  # (axis a, axis b, n) bytes → (starts, lerp matrix, size), oldest first
-_LERP_BUDGET = 1 << 22  # matrix elements kept in all (32 MB), the least recently used dropped first
-_LERP_MAX_ELEMENTS = 1 << 14  # bigger ones (the 1 px leg search) hardly recur and would flush the rest
+_LERP_BUDGET = 1 << 23  # matrix elements kept in all (32 MB of float32), least recently used dropped first
+_LERP_MAX_ELEMENTS = 1 << 17  # bigger ones hardly recur and would flush the rest
 _lerp_held = 0
 
 
@@ -86,20 +103,25 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarr
     """One axis's bilinear weights, cached: (lowest window start, highest, (S, size) index of each
     sample's window rows relative to the lowest start, (S, size, |a|·|b|) lerp matrix, window size).
 
-    They depend only on the two axes' coordinates and n, which recur from frame to frame (a person on a
-    treadmill, a height that hardly changes): the cache is keyed by their exact bytes, so a hit returns
-    the very arrays a rebuild would. They are read-only: every caller shares them.
+    They depend only on the two axes' coordinates and n, and a shift of both by whole pixels only
+    shifts the window starts: they are computed for the axes less ⌊a[0]⌋ (exact on the tracker's
+    whole-number grids, else to float64 rounding), whose offsets recur from frame to frame, and cached
+    by those relative axes' exact bytes. They are read-only: every caller shares them.
     """
     global _lerp_held
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
+    shift = math.floor(a[0]) if a.size else 0
+    if shift:
+        a, b = a - shift, b - shift
     key = (a.tobytes(), b.tobytes(), int(n))
     hit = _LERP.get(key)
     if hit is not None:
         _LERP.move_to_end(key)
-        return hit
+        lo, hi, rel, weights, size = hit
+        return lo + shift, hi + shift, rel, weights, size
     start, offset, frac, size = _axis_weights(a, b, sample_fractions(n))
-    weights = _lerp_matrix(offset, frac, size)
+    weights = _lerp_matrix(offset, frac, size).astype(TABLE_DTYPE)
     lo, hi = int(start.min()), int(start.max())
     rel = (start - lo)[:, None] + np.arange(size)
     rel.setflags(write=False)
@@ -110,20 +132,21 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarr
         _lerp_held += weights.size
         while _lerp_held > _LERP_BUDGET:
             _lerp_held -= _LERP.popitem(last=False)[1][3].size
-    return out
+    return lo + shift, hi + shift, rel, weights, size
 
 
 def clear_lerp_cache() -> None:
-    """Empty the cache of per-axis bilinear weights (results do not depend on it)."""
+    """Empty the caches of per-axis bilinear weights and window indices (results do not depend on them)."""
     global _lerp_held
     _LERP.clear()
+    _WINDOW.clear()
     _lerp_held = 0
 
 
 def _block(potential: np.ndarray, r0: int, c0: int, rows: int, cols: int, outside: float) -> np.ndarray:
-    """float64 P[r0 : r0 + rows, c0 : c0 + cols], ``outside`` where the block leaves the image."""
+    """TABLE_DTYPE P[r0 : r0 + rows, c0 : c0 + cols], ``outside`` where the block leaves the image."""
     h, w = potential.shape
-    out = np.full((rows, cols), outside, dtype=np.float64)
+    out = np.full((rows, cols), outside, dtype=TABLE_DTYPE)
     ra, rb = max(r0, 0), min(r0 + rows, h)
     ca, cb = max(c0, 0), min(c0 + cols, w)
     if ra < rb and ca < cb:
@@ -145,17 +168,45 @@ def pair_energy_table(
     r0, r1, rows, vert, n_r = _axis_lerp(ys_u, ys_v, n)  # vert: (S, n_r, Ru·Rv)
     c0, c1, cols, lerp_c, n_c = _axis_lerp(xs_u, xs_v, n)  # (S, n_c, Cu·Cv)
     block = _block(potential, r0, c0, r1 - r0 + n_r, c1 - c0 + n_c, outside)
-    win = block[rows[:, :, None], cols[:, None, :]]  # (S, n_r, n_c)
+    win = block.ravel().take(_window_index(rows, cols, block.shape[1]))  # (S, n_r, n_c)
     horiz = win @ lerp_c  # (S, n_r, Cu·Cv)
     total = vert.reshape(-1, vert.shape[2]).T @ horiz.reshape(-1, horiz.shape[2])  # (Ru·Rv, Cu·Cv)
     ru, rv, cu, cv = len(ys_u), len(ys_v), len(xs_u), len(xs_v)
-    total = total.reshape(ru, rv, cu, cv).transpose(0, 2, 1, 3).reshape(ru * cu, rv * cv)
     if nominal is not None:
-        return nominal / n * total
-    dx = (xs_v[None, :] - xs_u[:, None])[None, :, None, :]  # (1, Cu, 1, Cv)
-    dy = (ys_v[None, :] - ys_u[:, None])[:, None, :, None]  # (Ru, 1, Rv, 1)
-    length = np.sqrt(dx * dx + dy * dy).reshape(ru * cu, rv * cv)
-    return length / n * total
+        scale = nominal / n
+    else:
+        dx = (xs_v[None, :] - xs_u[:, None])[None, :, None, :]  # (1, Cu, 1, Cv)
+        dy = (ys_v[None, :] - ys_u[:, None])[:, None, :, None]  # (Ru, 1, Rv, 1)
+        scale = np.sqrt(dx * dx + dy * dy) / n
+    # The DP sums the tables in float64: one pass widens, reorders to (Ru·Cu, Rv·Cv) and scales.
+    out = np.empty((ru * cu, rv * cv))
+    np.multiply(total.reshape(ru, rv, cu, cv).transpose(0, 2, 1, 3), scale,
+                out=out.reshape(ru, cu, rv, cv), dtype=np.float64)
+    return out
+
+
+_WINDOW: OrderedDict = OrderedDict()  # (id rows, id cols, width) → (rows, cols, flat index), oldest first
+_WINDOW_ENTRIES = 256
+
+
+def _window_index(rows: np.ndarray, cols: np.ndarray, width: int) -> np.ndarray:
+    """(S, n_r, n_c) flat indices rows·width + cols of each sample's window in a block of that width.
+
+    rows, cols are the lerp cache's read-only arrays, so the index recurs with them: kept by their
+    identity (the entry holds both, so the ids stay theirs).
+    """
+    key = (id(rows), id(cols), width)
+    hit = _WINDOW.get(key)
+    if hit is not None and hit[0] is rows and hit[1] is cols:
+        _WINDOW.move_to_end(key)
+        return hit[2]
+    flat = rows[:, :, None] * width + cols[:, None, :]
+    if not rows.flags.writeable and not cols.flags.writeable:
+        flat.setflags(write=False)
+        _WINDOW[key] = (rows, cols, flat)
+        if len(_WINDOW) > _WINDOW_ENTRIES:
+            _WINDOW.popitem(last=False)
+    return flat
 
 
 def pair_lengths(pts_u: np.ndarray, pts_v: np.ndarray) -> np.ndarray:
