@@ -4,6 +4,7 @@ cadence), and end-to-end speed of `stickgait track` (both recorders on, one core
 rendered 720×1280 portrait video, which is tracked at its working resolution.
 
 Usage: OMP_NUM_THREADS=1 python tools/real_clip.py [--clip DIR] [--frames N] [--skip-speed]
+       [--leg-plausibility]
 """
 
 from __future__ import annotations
@@ -29,11 +30,14 @@ CLIP = ROOT.parent / "shared" / "data" / "weizmann_dogwalker"
 TRUTH = ROOT / "tests" / "data" / "dogwalker_truth.csv"
 
 
+EXTRA: tuple[str, ...] = ()  # more `stickgait track` options (--leg-plausibility)
+
+
 def track(input_path: Path, out: Path, *extra: str) -> tuple[float, Path]:
     """(seconds, poses.csv) of one `stickgait track` run with every recorder on."""
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "stickgait", "track", str(input_path), "--out", str(out),
-                           "--name", "run", *extra], capture_output=True, text=True, cwd=ROOT)
+                           "--name", "run", *EXTRA, *extra], capture_output=True, text=True, cwd=ROOT)
     seconds = time.perf_counter() - t0
     if done.returncode != 0:
         sys.exit(f"stickgait track {input_path} failed:\n{done.stderr}")
@@ -130,7 +134,11 @@ def main() -> None:
     ap.add_argument("--clip", type=Path, default=CLIP)
     ap.add_argument("--frames", type=int, default=60, help="frames of the rendered portrait video")
     ap.add_argument("--skip-speed", action="store_true", help="only the clip's accuracy")
+    ap.add_argument("--leg-plausibility", action="store_true",
+                    help="track with `stickgait track --leg-plausibility`: shanks kept off a dog at the feet")
     args = ap.parse_args()
+    global EXTRA
+    EXTRA = ("--leg-plausibility",) if args.leg_plausibility else ()
     with tempfile.TemporaryDirectory() as tmp:
         if args.clip.is_dir():
             accuracy(args.clip, Path(tmp) / "clip")

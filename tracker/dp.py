@@ -520,6 +520,7 @@ def solve(
     unary: Sequence[np.ndarray | None] | None = None,
     stick_potentials: dict[int, np.ndarray] | None = None,
     stick_cache: dict | None = None,
+    stick_costs: dict[int, Callable[[np.ndarray], np.ndarray]] | None = None,
 ) -> DPResult:
     """The minimal-energy figure with all stick lengths and joint angles in range (exact DP).
 
@@ -532,6 +533,8 @@ def solve(
     stick_cache: a dict the caller keeps across solves on the same, unchanged fields; a stick whose two
     areas, samples, length range and direction recur reuses its energy and angle tables from it (the same
     arrays, so the result is identical).
+    stick_costs: per stick (by its far node k) a cost of its orientation θ (figure.orientation), added
+    to its energy table like unary (e.g. a shank lying flat); pairwise, so the DP stays exact.
     """
     potential = np.asarray(potential)
     if potential.ndim != 2:
@@ -571,9 +574,12 @@ def solve(
             else:
                 energy[j] = energy[j] + term
                 own_copy.add(j)
+    for k, cost in (stick_costs or {}).items():
+        energy = list(energy) if energy is image_energy else energy
+        energy[k] = energy[k] + cost(theta[k])
     wmin = window_min if method == "fast" else window_min_dense
     result = _run_dp(energy, theta, areas, constraints, wmin)
-    if unary is not None and np.isfinite(result.energy):
+    if (unary is not None or stick_costs) and np.isfinite(result.energy):
         pos = result.index
         result.stick_energy = np.array([image_energy[k][pos[PARENT[k]], pos[k]] for k in range(1, N_NODES)])
     return result

@@ -23,12 +23,15 @@ import numpy as np
 from . import body, figure
 from .dp import Constraints, DPResult, SearchArea, descendants, solve
 from .frontend import FrontEnd, FrontEndParams, FrontEndResult
+from .gait_plausibility import shank_orientation_costs, with_ankle_rise
 from .head import HeadTracker
 from .leg_identity import ANGLE_SWAP, swap_result_legs
+from .limb_support import shank_potentials
 from .person_identity import PersonPrior
 from .predictor import make_predictor
 from .silhouette import as_gray
 from .start import extent, fit_start
+from .stick_energy import pair_rtol
 
 STATUSES = ("ok", "low_confidence", "lost")
 # Search radius of every node as a fraction of body height: the head is matched, the trunk moves
@@ -65,6 +68,9 @@ class TrackerParams:
     low_energy: float = 0.3  # mean potential along the sticks above which a fit is low_confidence
     low_head_score: float = 0.4
     min_height_fraction: float = 0.5  # a silhouette shorter than this × the person's height is not the person
+    # legs kept to walking (limb_support, gait_plausibility): off by default, it flips a crossing on one
+    # rendered scene (all nuisances, seed 0); on, the dog-walker clip's knees come off the dog (issue #6)
+    leg_plausibility: bool = False
 
     def __post_init__(self) -> None:
         if self.field not in ("gaussian", "squared"):
@@ -264,6 +270,8 @@ class FigureTracker:
         if score < self.params.low_head_score:
             head = guess
         alpha_hat = self.predictor.predict()
+        if self.params.leg_plausibility:  # a figure anatomy allows: the LMS can overshoot the ranges
+            alpha_hat = np.clip(alpha_hat, *body.ANGLE_RANGES.T)
         return figure.nodes_from_angles(head, alpha_hat, self.lengths, self.d), alpha_hat, score
 
     def _radii(self) -> np.ndarray:
@@ -283,18 +291,34 @@ class FigureTracker:
                   for p, r in zip(predicted[1:], radii[1:], strict=True)]
         weight = self.params.prior_weight * float(self.lengths.mean())
         cons = self._constraints(alpha_hat)
-        unary = prior_costs(areas, predicted, radii, weight)
+        unary = self._plausible(prior_costs(areas, predicted, radii, weight), areas, predicted)
         cache: dict = {}  # the retry below searches the same areas: same stick tables
-        fit = solve(potential, areas, cons, unary=unary, stick_cache=cache)
+        fit = solve(potential, areas, cons, unary=unary, **self.guard, stick_cache=cache)
         if not np.isfinite(fit.energy):  # the prediction was off: anatomy alone bounds the angles
             cons = self._constraints()
-            fit = solve(potential, areas, cons, unary=unary, stick_cache=cache)
+            fit = solve(potential, areas, cons, unary=unary, **self.guard, stick_cache=cache)
         if np.isfinite(fit.energy) and step > 1:
             fine = [SearchArea.around(n, int(step) - 1, 1.0) for n in fit.nodes]
-            refined = solve(potential, fine, cons, unary=prior_costs(fine, predicted, radii, weight))
+            fine_unary = self._plausible(prior_costs(fine, predicted, radii, weight), fine, predicted)
+            refined = solve(potential, fine, cons, unary=fine_unary, **self.guard)
             if refined.energy <= fit.energy:
                 fit = DPResult(refined.nodes, refined.energy, refined.stick_energy, fit.tables, fit.index)
         return fit, areas, cons
+
+    def _guard(self, front: FrontEndResult, potential: np.ndarray) -> None:
+        """This frame's leg-plausibility terms (TrackerParams.leg_plausibility; all None when off): the
+        silhouette for the ankle-rise cost, the shanks' limb-width field, the shank-orientation cost."""
+        on = self.params.leg_plausibility
+        self.silhouette = front.silhouette if on else None
+        shanks = shank_potentials(potential, front.distance, self.height) if on else None
+        self.guard = {"stick_potentials": shanks,  # for dp.solve
+                      "stick_costs": shank_orientation_costs(self.lengths) if on else None}
+
+    def _plausible(self, unary: list, areas: list[SearchArea], predicted: np.ndarray) -> list:
+        """unary plus the cost of an ankle higher than walking lifts it (gait_plausibility), when on."""
+        if self.silhouette is None:
+            return unary
+        return with_ankle_rise(unary, areas, self.silhouette, predicted, self.lengths, self.height)
 
     def _fit_legs(self, potential: np.ndarray, nodes: np.ndarray, predicted: np.ndarray,
                   cons: Constraints) -> np.ndarray:
@@ -314,8 +338,8 @@ class FigureTracker:
         for k in LEG_NODES["a"] + LEG_NODES["b"]:
             areas[k] = SearchArea.around(nodes[k], int(np.ceil(reach[k])), 1.0)
         weight = self.params.prior_weight * float(self.lengths.mean())
-        unary = prior_costs(areas, predicted, radii, weight)
-        res = solve(potential, areas, cons, unary=[None] * 7 + unary[7:])
+        unary = self._plausible(prior_costs(areas, predicted, radii, weight), areas, predicted)
+        res = solve(potential, areas, cons, unary=[None] * 7 + unary[7:], **self.guard)
         if not np.isfinite(res.energy):
             return nodes
         trunk = figure.orientation(nodes[6] - nodes[1], self.d)
@@ -407,6 +431,7 @@ class FigureTracker:
                 fit, areas = self._start(front, gray)
             else:
                 predicted, alpha_hat, head_score = self._predict(gray)
+                self._guard(front, potential)
                 fit, areas, cons = self._fit(potential, predicted, alpha_hat)
         if not np.isfinite(fit.energy):
             result = nan_result(index, time_s, front, self.d, "low_confidence")
@@ -564,6 +589,11 @@ class Tracker:
         common = np.isfinite(e).all(axis=0)
         fitted = np.isfinite(e).sum(axis=1)
         cost = e[:, common].sum(axis=1) if common.any() else np.zeros(len(e))
+        # Sums that agree within their stick tables' rounding (float32 products, stick_energy.pair_rtol;
+        # energies ≥ 0, so it bounds the sums too) are a tie, e.g. a crossing's two labellings fitting
+        # the same figure: the first (the labelling tracked so far) keeps the lead, as lexsort is stable.
+        n = max(max(h._constraints().samples()) for h in self.hyps)
+        cost = np.where(cost <= cost.min() + 2 * pair_rtol(n) * np.abs(cost).max(), cost.min(), cost)
         return int(np.lexsort((cost, -fitted))[0])
 
     def _decide(self) -> list[FrameResult]:
