@@ -3,8 +3,9 @@
 The person's height is measured from the silhouette, the head is put at the top of the silhouette where
 the distance to the contour peaks, and every other node gets a wide search area where a walking body can
 have it (from body proportions and the silhouette's extent at that height). A coarse DP over those areas
-is refined by a fine one around its answer. Leg a starts as the one with the leading knee, arm a as
-the forward arm.
+is refined by a fine one around its answer; when its two legs lie on one limb while the silhouette
+shows a second one (a thigh cut by a hole, a shoe lost against the ground), one leg is re-fitted onto
+it (`leg_separation`). Leg a starts as the one with the leading knee, arm a as the forward arm.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 
 from . import body
 from .dp import Constraints, DPResult, SearchArea, solve
+from .leg_separation import explain_both_legs
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,13 @@ def start_areas(head: np.ndarray, ext: Extent, lengths: np.ndarray, d: int, step
     return areas
 
 
+def union_area(a: SearchArea, b: SearchArea) -> SearchArea:
+    """The grid of step a.step covering both areas' boxes."""
+    x0, y0 = min(a.xs()[0], b.xs()[0]), min(a.ys()[0], b.ys()[0])
+    x1, y1 = max(a.xs()[-1], b.xs()[-1]), max(a.ys()[-1], b.ys()[-1])
+    return _box(x0, x1, y0, y1, a.step)
+
+
 def refine_areas(nodes: np.ndarray, radius: int) -> list[SearchArea]:
     """Step-1 areas of the given radius around each node."""
     return [SearchArea.around(n, radius, 1.0) for n in nodes]
@@ -113,8 +122,11 @@ def refine_areas(nodes: np.ndarray, radius: int) -> list[SearchArea]:
 
 def fit_start(potential: np.ndarray, silhouette: np.ndarray, distance: np.ndarray, d: int,
               lengths: np.ndarray | None = None, tolerance: float = 0.25,
-              spacing: float = 1.5) -> tuple[DPResult, float, list[SearchArea]]:
-    """(fit, measured height, coarse areas) of the first figure with walking direction d."""
+              spacing: float = 1.5,
+              low_energy: float | None = None) -> tuple[DPResult, float, list[SearchArea]]:
+    """(fit, measured height, coarse areas) of the first figure with walking direction d. low_energy:
+    the mean potential of a confident leg fit, the bar a re-fitted second leg must clear (None: the
+    legs are not checked, e.g. for the squared potential, which has no such scale)."""
     ext = extent(silhouette)
     if ext is None:
         raise ValueError("no silhouette to start from")
@@ -132,4 +144,8 @@ def fit_start(potential: np.ndarray, silhouette: np.ndarray, distance: np.ndarra
     fine_areas = refine_areas(coarse.nodes, int(step))
     fine_areas[0] = SearchArea.around(head, max(1, int(step)), 1.0)
     fine = solve(potential, fine_areas, cons)
-    return (fine if fine.energy <= coarse.energy else coarse), height, areas
+    fit = fine if fine.energy <= coarse.energy else coarse
+    if low_energy is not None:
+        fit = explain_both_legs(potential, fit, union_area(areas[7], areas[8]), areas[9], cons, distance,
+                                low_energy, int(step))
+    return fit, height, areas

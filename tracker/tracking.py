@@ -248,7 +248,9 @@ class FigureTracker:
             best = None
             for d in ((self.fixed_direction,) if self.fixed_direction else (1, -1)):
                 fit, height, areas = fit_start(potential, front.silhouette, front.distance, d,
-                                               spacing=self.params.spacing)
+                                               spacing=self.params.spacing,
+                                               low_energy=self.params.low_energy
+                                               if self.params.field == "gaussian" else None)
                 if best is None or fit.energy < best[0].energy:
                     best = (fit, height, areas, d)
             fit, height, areas, self.d = best

@@ -1,0 +1,135 @@
+"""Two legs on one limb: found, and one leg re-fitted onto the limb the silhouette shows beside it.
+
+The tree DP scores each leg on its own, so both legs may lie on the one limb that shows best: when the
+other's thigh is cut by a camouflage hole or its shoe is lost against the ground, nothing in the tree
+wants the second leg on the second limb. Once they share one, the person's region (drawn from the
+figure) cuts the other limb out of the next silhouettes, until the limbs cross again. Here the second
+leg must explain what the first does not: it is fitted on the potential with the first leg's limb
+raised to the maximum, and kept only when that fit is a confident one.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from . import figure
+from .dp import Constraints, DPResult, SearchArea, solve
+from .leg_identity import NODE_SWAP
+from .stick_energy import stick_energy
+
+LEGS = {"a": (7, 9), "b": (8, 10)}  # knee, ankle
+# Within this many thigh lengths of the hip the two thighs always overlap (as scene.legs_overlap).
+HIP_CLEAR = 0.6
+
+
+def leg_band(nodes: np.ndarray, leg: str, distance: np.ndarray, hip_clear: float) -> np.ndarray:
+    """Bool mask of what a fitted leg explains: the silhouette within its local half-width (the distance
+    to the contour) of the leg's thigh and shank, except within hip_clear px of the hip, where the two
+    thighs always share their top."""
+    h, w = distance.shape
+    out = np.zeros((h, w), np.uint8)
+    path = nodes[[6, *LEGS[leg]]]
+    for p, q in zip(path[:-1], path[1:], strict=True):
+        t = np.linspace(0.0, 1.0, max(2, int(np.ceil(np.linalg.norm(q - p))) + 1))
+        pts = p + t[:, None] * (q - p)
+        pts = pts[np.linalg.norm(pts - nodes[6], axis=1) >= hip_clear]
+        xy = np.rint(pts).astype(int)
+        r = np.ceil(distance[np.clip(xy[:, 1], 0, h - 1), np.clip(xy[:, 0], 0, w - 1)]).astype(int) + 1
+        for (x, y), radius in zip(xy, r, strict=True):
+            cv2.circle(out, (int(x), int(y)), int(radius), 1, -1)
+    return out > 0
+
+
+def leg_mean_on(field: np.ndarray, nodes: np.ndarray, leg: str, cons: Constraints, outside: float) -> float:
+    """Mean of a field along one leg's thigh and shank, sampled as the DP samples its sticks."""
+    knee, ankle = LEGS[leg]
+    samples, nominal = cons.samples(), np.asarray(cons.nominal, dtype=float)
+    energy = sum(stick_energy(field, nodes[figure.PARENT[k]], nodes[k], samples[k - 1], outside,
+                              nominal[k - 1]) for k in (knee, ankle))
+    return float(energy / (nominal[knee - 1] + nominal[ankle - 1]))
+
+
+def mean_leg_potential(fit: DPResult, leg: str, lengths: np.ndarray) -> float:
+    """Mean potential along one leg's thigh and shank of a fit (its stick energies over their lengths)."""
+    knee, ankle = LEGS[leg]
+    energy = fit.stick_energy[knee - 1] + fit.stick_energy[ankle - 1]
+    return float(energy / (lengths[knee - 1] + lengths[ankle - 1]))
+
+
+def refit_other_leg(potential: np.ndarray, fit: DPResult, fixed: str, knee_area: SearchArea,
+                    ankle_area: SearchArea, cons: Constraints, band: np.ndarray,
+                    step: int) -> DPResult | None:
+    """The fit with every node but the other leg's knee and ankle held, that leg searched in the given
+    areas (then at 1 px around its answer) on the potential with `band` (what the held leg explains)
+    raised to the maximum: the other leg must lie on something the held one does not explain."""
+    other = "b" if fixed == "a" else "a"
+    knee, ankle = LEGS[other]
+    masked = np.where(band, np.float32(potential.max()), potential).astype(potential.dtype)
+    fields = {knee: masked, ankle: masked}
+    areas = [SearchArea.around(p, 0, 1.0) for p in fit.nodes]
+    areas[knee], areas[ankle] = knee_area, ankle_area
+    res = solve(potential, areas, cons, stick_potentials=fields)
+    if not np.isfinite(res.energy):
+        return None
+    if step > 1:
+        areas[knee] = SearchArea.around(res.nodes[knee], step - 1, 1.0)
+        areas[ankle] = SearchArea.around(res.nodes[ankle], step - 1, 1.0)
+        fine = solve(potential, areas, cons, stick_potentials=fields)
+        res = fine if fine.energy <= res.energy else res
+    return res
+
+
+def share_one_limb(potential: np.ndarray, nodes: np.ndarray, cons: Constraints, distance: np.ndarray,
+                   low_energy: float) -> bool:
+    """Whether a figure's two legs lie on one limb: with either leg's limb taken away (`leg_band`), the
+    other leg's mean potential is above low_energy (no confident fit of its own)."""
+    clear = HIP_CLEAR * float(np.asarray(cons.nominal, dtype=float)[6])
+    outside = float(potential.max())
+    for held, other in (("a", "b"), ("b", "a")):
+        masked = np.where(leg_band(nodes, held, distance, clear), np.float32(outside), potential)
+        if leg_mean_on(masked, nodes, other, cons, outside) <= low_energy:
+            return False
+    return True
+
+
+def second_limb(potential: np.ndarray, fit: DPResult, knee_area: SearchArea, ankle_area: SearchArea,
+                cons: Constraints, distance: np.ndarray, low_energy: float, step: int) -> DPResult | None:
+    """For a figure whose legs share one limb: the figure with one leg held and the other re-fitted off
+    it (knee and ankle searched in the given wide areas), then the held one re-fitted off that, when the
+    re-fitted leg is a confident fit (mean potential at most low_energy, the tracker's own bar); the
+    cheaper of the two choices of held leg. None when the silhouette shows no second limb (legs that
+    really overlap)."""
+    nominal = np.asarray(cons.nominal, dtype=float)
+    clear = HIP_CLEAR * float(nominal[6])
+    best = None
+    for held, other in (("a", "b"), ("b", "a")):
+        band = leg_band(fit.nodes, held, distance, clear)
+        res = refit_other_leg(potential, fit, held, knee_area, ankle_area, cons, band, step)
+        if res is not None and mean_leg_potential(res, other, nominal) <= low_energy \
+                and (best is None or res.energy < best[0].energy):
+            best = (res, other)
+    if best is None:
+        return None
+    res, other = best
+    # The held leg was fitted beside the one it shared: re-fit it, in turn, off the re-fitted one.
+    again = refit_other_leg(potential, res, other, knee_area, ankle_area, cons,
+                            leg_band(res.nodes, other, distance, clear), step)
+    res = again if again is not None and again.energy <= res.energy else res
+    final = solve(potential, [SearchArea.around(p, 0, 1.0) for p in res.nodes], cons)
+    return final if np.isfinite(final.energy) else None
+
+
+def explain_both_legs(potential: np.ndarray, fit: DPResult, knee_area: SearchArea, ankle_area: SearchArea,
+                      cons: Constraints, distance: np.ndarray, low_energy: float, step: int) -> DPResult:
+    """A start figure whose two legs lie on one limb of the silhouette, re-fitted with one leg on each
+    limb (`second_limb`) and labelled a = the leading knee; kept as it is when its legs already lie on
+    two limbs, or when no second limb shows."""
+    if not share_one_limb(potential, fit.nodes, cons, distance, low_energy):
+        return fit
+    res = second_limb(potential, fit, knee_area, ankle_area, cons, distance, low_energy, step)
+    if res is None:
+        return fit
+    if cons.direction * (res.nodes[8, 0] - res.nodes[7, 0]) > 0:  # leg b's knee leads: it is leg a
+        res = solve(potential, [SearchArea.around(p, 0, 1.0) for p in res.nodes[NODE_SWAP]], cons)
+    return res if np.isfinite(res.energy) else fit
