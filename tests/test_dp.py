@@ -302,8 +302,9 @@ def test_tables_are_consistent():
         assert result.tables[i].shape == areas[i].shape
 
 
-def nominal_brute_force(potential, areas, cons, unary, lengths, method):
-    """Total energy + priors of every combination (inf where a length is out of range), and the index."""
+def nominal_brute_force(potential, areas, cons, unary, lengths, method, stick_costs=None):
+    """Total energy + priors (+ stick_costs: node → cost of its stick's orientation) of every combination
+    (inf where a length is out of range), and the index."""
     pts = [a.points() for a in areas]
     n, outside = cons.samples(), float(potential.max())
     idx = np.indices([len(p) for p in pts]).reshape(N_NODES, -1)
@@ -316,6 +317,8 @@ def nominal_brute_force(potential, areas, cons, unary, lengths, method):
         vec = pts[k][idx[k]] - pts[u][idx[u]]
         length = np.hypot(vec[:, 0], vec[:, 1])
         feasible &= (length >= cons.lengths[j, 0]) & (length <= cons.lengths[j, 1])
+        if stick_costs and k in stick_costs:
+            total += stick_costs[k](orientation(vec, 1))
     for i, cost in enumerate(unary):
         if cost is not None:
             total += cost.ravel()[idx[i]]

@@ -8,11 +8,12 @@ import dataclasses
 import cv2
 import numpy as np
 import pytest
+from test_dp import nominal_brute_force
 
 from tracker import body
 from tracker.dp import Constraints, SearchArea, solve
 from tracker.evaluation import evaluate, track_scene
-from tracker.figure import N_NODES, PARENT, orientation, stick_lengths
+from tracker.figure import N_NODES, PARENT, stick_lengths
 from tracker.gait_plausibility import SHANK_RANGE, ankle_rise_costs, ground_row, shank_orientation_costs
 from tracker.limb_support import LIMB_HALF_WIDTH, shank_field
 from tracker.scene import SceneParams, render_scene
@@ -48,22 +49,8 @@ def test_stick_costs_equal_brute_force(seed):
         return 0.05 * (theta - 20.0) ** 2
 
     costs = {9: tilt, 10: tilt}
-    pts = [a.points() for a in areas]
+    total, idx = nominal_brute_force(field, areas, cons, [None] * N_NODES, lengths, "fast", costs)
     n, outside = cons.samples(), float(field.max())
-    idx = np.indices([len(p) for p in pts]).reshape(N_NODES, -1)
-    total = np.zeros(idx.shape[1])
-    ok = np.ones(idx.shape[1], bool)
-    for k in range(1, N_NODES):
-        u, j = PARENT[k], k - 1
-        a, b = areas[u], areas[k]
-        table = pair_energy_table(field, a.xs(), a.ys(), b.xs(), b.ys(), n[j], outside, lengths[j])
-        total += table[idx[u], idx[k]]
-        vec = pts[k][idx[k]] - pts[u][idx[u]]
-        length = np.hypot(vec[:, 0], vec[:, 1])
-        ok &= (length >= cons.lengths[j, 0]) & (length <= cons.lengths[j, 1])
-        if k in costs:
-            total += costs[k](orientation(vec, 1))
-    total = np.where(ok, total, np.inf)
     best = int(np.argmin(total))
     result = solve(field, areas, cons, stick_costs=costs)
     assert result.energy == pytest.approx(total[best], rel=1e-9)
