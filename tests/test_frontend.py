@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 
 from tracker import evaluation
+from tracker.camera_shake import frame_shift
 from tracker.frontend import FrontEnd, FrontEndParams
+from tracker.potential import potential_gaussian, potential_squared, sigma_field
 from tracker.scene import SceneParams, all_nuisances, render_scene
-from tracker.silhouette import SilhouetteParams
+from tracker.silhouette import SilhouetteParams, as_gray, segment_all
+from tracker.skeleton import quasi_euclidean_distance, skeleton
 
 
 def mean_iou(scene, params=FrontEndParams()) -> float:
@@ -73,3 +76,29 @@ def skeleton_on_sticks(params) -> float:
 @pytest.mark.parametrize("colour", [True, False])
 def test_skeleton_lies_on_the_true_sticks(colour):
     assert skeleton_on_sticks(SceneParams(n_frames=40, colour=colour, seed=2)) >= 0.9
+
+
+@pytest.mark.parametrize("colour", [True, False])
+def test_front_end_equals_its_stages_bit_for_bit(colour):
+    """FrontEnd shares work between its stages (one colour conversion, the first frame's own silhouette,
+    the background's half resolution); every product equals the stages run one by one from scratch."""
+    scene = render_scene(all_nuisances(SceneParams(n_frames=6, colour=colour, seed=7)))
+    bg = scene.background
+    params = FrontEndParams(fields=("gaussian", "squared"))
+    front = FrontEnd(bg, params)
+    previous = None
+    for frame in scene.frames:
+        got = front.process(frame)
+        person = previous if previous is not None else segment_all(frame, bg)[1].astype(np.uint8)
+        assert np.array_equal(got.shift, frame_shift(as_gray(frame), as_gray(bg).astype(np.float32), person))
+        assert got.aligned is None  # the scenes do not shake
+        diff, sil, t, others = segment_all(frame, bg, previous=previous)
+        dist = quasi_euclidean_distance(sil)
+        sk = skeleton(dist)
+        sigma = sigma_field(sk, dist)
+        want = dict(difference=diff, silhouette=sil, others=others, distance=dist, skeleton=sk, sigma=sigma,
+                    potential=potential_gaussian(sk, sigma), potential_squared=potential_squared(sk))
+        assert got.threshold == t
+        for name, value in want.items():
+            assert np.array_equal(getattr(got, name), value), name
+        previous = sil.astype(np.uint8) if sil.any() else None

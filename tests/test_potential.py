@@ -93,3 +93,12 @@ def test_single_point_gives_the_gaussian_profile() -> None:
     np.testing.assert_allclose(got[inside], expected[inside], atol=1e-7)
     assert np.all(got[~inside] == 1)
     assert got[20, 17] == 0 and np.isclose(got[20, 17 + 2], 1 - math.exp(-4 / 12.5), atol=1e-7)
+
+
+def test_sigma_field_is_a_third_of_the_distance_on_the_skeleton_bit_for_bit() -> None:
+    rng = np.random.default_rng(5)
+    dist = (rng.random((40, 50)) * 30).astype(np.float32)
+    skel = rng.random((40, 50)) < 0.1
+    sigma = sigma_field(skel, dist)
+    assert sigma.dtype == np.float32
+    assert np.array_equal(sigma, np.where(skel, dist / np.float32(3.0), np.float32(0.0)))

@@ -1,10 +1,23 @@
-"""Silhouette details: hole filling keeps the gap between legs, shadows go only where shadows fall."""
+"""Silhouette details: hole filling keeps the gap between legs, shadows go only where shadows fall; the fast
+medians, gain table and shared colour conversion give exactly the plain computations' results."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
+import pytest
 
-from tracker.silhouette import SilhouetteParams, fill_holes, segment
+from tracker.silhouette import (
+    SilhouetteParams,
+    channel_medians,
+    channel_noise,
+    compensate_gain,
+    fill_holes,
+    median_and_noise,
+    segment,
+    segment_all,
+    shadow_pixels,
+)
 
 
 def test_small_holes_fill_but_the_gap_between_legs_stays():
@@ -45,3 +58,60 @@ def test_global_gain_change_is_compensated():
     assert t == t_ref  # the threshold stays at the noise level: faint clothing is still seen
     _, _, t_naive = segment(darker, bg, SilhouetteParams(gain=False, shadows=False))
     assert t_naive > 3 * t_ref  # uncompensated, the whole background's change raises it
+
+
+def test_histogram_medians_are_numpys():
+    """The front end's medians (background level, MAD noise, per-channel gain) come from histograms; they
+    are exactly np.median's values, halves of the two middle values included."""
+    rng = np.random.default_rng(7)
+    for trial in range(300):
+        h, w = (int(v) for v in rng.integers(1, 50, 2))
+        top = int(rng.choice([2, 5, 40, 256]))
+        diff = rng.integers(0, top, (h, w)).astype(np.uint8)
+        sample = diff[::4, ::4].ravel().astype(np.float32)
+        mad = np.median(np.abs(sample - np.median(sample)))
+        assert median_and_noise(diff) == (float(np.median(diff[::4, ::4])), 1.4826 * float(mad))
+        values = rng.integers(0, top, (h * w, 1 + trial % 3)).astype(np.uint8)
+        assert np.array_equal(channel_medians(values), np.median(values, axis=0))
+        three = values.reshape(h, w, -1)
+        assert channel_noise(three) == [median_and_noise(three[:, :, c])[1] for c in range(three.shape[2])]
+
+
+@pytest.mark.parametrize("colour", [True, False])
+def test_gain_lookup_table_equals_the_formula(colour):
+    """The gain is applied as a 256-entry table built with the same float product and rounding as the
+    per-pixel formula, so every pixel comes out the same (ties at .5 included)."""
+    rng = np.random.default_rng(8 + colour)
+    for _ in range(40):
+        shape = (int(rng.integers(16, 70)), int(rng.integers(16, 70))) + ((3,) if colour else ())
+        frame = rng.integers(0, 256, shape).astype(np.uint8)
+        background = np.clip(frame * rng.uniform(0.4, 1.8, 3 if colour else 1), 0, 255).astype(np.uint8)
+        channels = 3 if colour else 1
+        g = (np.median(background[::8, ::8].reshape(-1, channels), axis=0)
+             / np.maximum(np.median(frame[::8, ::8].reshape(-1, channels), axis=0), 1.0))
+        out = compensate_gain(frame, background)
+        if np.all(np.abs(g - 1) < 0.01):
+            assert out is frame
+            continue
+        ref = cv2.convertScaleAbs(frame.astype(np.float32) * g.reshape((1, 1, -1) if colour else ()))
+        assert out.dtype == np.uint8 and np.array_equal(out, ref)
+
+
+def test_shared_colour_conversion_changes_nothing():
+    """segment_all given the frame's YCrCb (converted once by the front end) gives what it computes itself,
+    with and without a gain change."""
+    frame, bg = colour_scene()
+    for f in (frame, (frame * 0.8).astype(np.uint8)):
+        ycc = cv2.cvtColor(f, cv2.COLOR_BGR2YCrCb)
+        own, shared = segment_all(f, bg), segment_all(f, bg, frame_ycc=ycc)
+        assert all(np.array_equal(a, b) for a, b in zip(own, shared, strict=True))
+
+
+def test_shadow_band_of_the_whole_height_starts_at_the_top_row():
+    """band = 1 tests every candidate row, also when the foreground starts at row 0."""
+    frame, bg = colour_scene()
+    dark = (bg * 0.6).astype(np.uint8)  # all of it the background darkened at its own hue
+    candidates = np.zeros(bg.shape[:2], bool)
+    candidates[0:30, 5:20] = True
+    shadow = shadow_pixels(dark, bg, candidates, 1.0, (0.3, 0.97), band=1.0)
+    assert np.array_equal(shadow, candidates)

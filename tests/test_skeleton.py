@@ -202,3 +202,29 @@ def test_off_centre_disc_skeleton_stays_near_centre(seed: int) -> None:
     inner = skel & (d > 1)
     py, px = np.nonzero(inner)
     assert np.hypot(py - cy, px - cx).max() <= 3.0
+
+
+def neighbour_loop_significance(dist: np.ndarray) -> np.ndarray:
+    """s(P) by a max over the 8 neighbours one at a time, in float64 (outside the image d = 0)."""
+    h, w = dist.shape
+    pad = np.pad(dist.astype(np.float64), 1)
+    best = np.full((h, w), -np.inf)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                step = SQRT2 if dy and dx else 1.0
+                np.maximum(best, pad[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] - step, out=best)
+    s = dist - best
+    s[(dist <= 0) | (s < 1e-4)] = 0.0
+    return s.astype(np.float32)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_significance_equals_the_neighbour_loop_bit_for_bit(seed: int) -> None:
+    # The max is taken over straight and diagonal neighbours first and the step subtracted after:
+    # exact, as subtracting a constant rounds monotonically. Any distance field, not only Montanari's.
+    rng = np.random.default_rng(4000 + seed)
+    d = quasi_euclidean_distance(random_shape(rng, 40, 40))
+    assert np.array_equal(significance(d), neighbour_loop_significance(d))
+    field = (rng.random((30, 35)) * 20).astype(np.float32) * (rng.random((30, 35)) < 0.7)
+    assert np.array_equal(significance(field), neighbour_loop_significance(field))

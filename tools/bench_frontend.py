@@ -1,8 +1,9 @@
 """Time every front-end stage per frame on a rendered 256×240 walking sequence, on one core.
 
 Usage: python tools/bench_frontend.py [--frames N] [--all-nuisances]
-Prints ms/frame and frames per second per stage, the whole front end (silhouette → both potential
-fields), and the speed ratio of the Eq. 3.4 implementation to a brute-force min over skeleton points.
+Prints ms/frame and frames per second per stage (the shake check against the previous silhouette), the
+whole front end (shake check, silhouette → both potential fields), and the speed ratio of the Eq. 3.4
+implementation to a brute-force min over skeleton points.
 """
 
 from __future__ import annotations
@@ -18,10 +19,11 @@ import time  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from tracker.camera_shake import frame_shift  # noqa: E402
 from tracker.frontend import FrontEnd, FrontEndParams  # noqa: E402
 from tracker.potential import potential_gaussian, potential_squared, sigma_field  # noqa: E402
 from tracker.scene import SceneParams, all_nuisances, render_scene  # noqa: E402
-from tracker.silhouette import SilhouetteParams, segment  # noqa: E402
+from tracker.silhouette import SilhouetteParams, as_gray, segment  # noqa: E402
 from tracker.skeleton import quasi_euclidean_distance, skeleton  # noqa: E402
 
 
@@ -68,7 +70,11 @@ def main() -> None:
     sigmas = [sigma_field(k, d) for k, d in zip(skels, dists, strict=True)]
     pairs = list(zip(skels, sigmas, strict=True))
     both = FrontEnd(bg, FrontEndParams(fields=("gaussian", "squared")))
+    bg_gray = as_gray(bg).astype(np.float32)
+    bg_half = cv2.pyrDown(bg_gray)  # FrontEnd makes it once
+    shake = [(as_gray(f), s.astype(np.uint8)) for f, s in zip(scene.frames[1:], sils, strict=False)]
     stages = [
+        ("shake check", lambda gp: frame_shift(gp[0], bg_gray, gp[1], bg_half), shake),
         ("silhouette", lambda f: segment(f, bg, sp, bg_ycc), scene.frames),
         ("distance", quasi_euclidean_distance, sils),
         ("skeleton", skeleton, dists),

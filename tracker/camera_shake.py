@@ -17,16 +17,18 @@ PAD = 0.1  # the person's box is padded by this × its height
 CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 1e-4)
 
 
-def frame_shift(gray: np.ndarray, background_gray: np.ndarray, person: np.ndarray | None) -> np.ndarray:
+def frame_shift(gray: np.ndarray, background_gray: np.ndarray, person: np.ndarray | None,
+                background_half: np.ndarray | None = None) -> np.ndarray:
     """(dx, dy) such that the frame at x shows the background at x − (dx, dy); zero when small, when the
-    alignment fails, or when undoing it would not bring the frame closer to the background."""
+    alignment fails, or when undoing it would not bring the frame closer to the background.
+    background_half: cv2.pyrDown(background_gray), if already made (it is the same every frame)."""
     mask = np.full(gray.shape, 255, np.uint8)
     if person is not None and person.any():
         x, y, w, h = cv2.boundingRect(person)
         pad = int(np.ceil(PAD * h))
         mask[max(0, y - pad):y + h + pad, max(0, x - pad):x + w + pad] = 0
     frame = gray.astype(np.float32)
-    if steady(frame, background_gray, mask):
+    if steady(frame, background_gray, mask, background_half):
         return np.zeros(2)
     warp = np.eye(2, 3, dtype=np.float32)
     try:
@@ -46,7 +48,8 @@ def frame_shift(gray: np.ndarray, background_gray: np.ndarray, person: np.ndarra
     return shift if after < before else np.zeros(2)
 
 
-def steady(frame: np.ndarray, background_gray: np.ndarray, mask: np.ndarray) -> bool:
+def steady(frame: np.ndarray, background_gray: np.ndarray, mask: np.ndarray,
+           background_half: np.ndarray | None = None) -> bool:
     """The camera clearly did not move: the same alignment on half-resolution images (a quarter of the
     pixels) finds less than half of MIN_SHIFT. Only then is the full-resolution alignment skipped, so a
     shift it would keep is still measured there, to its precision."""
@@ -54,8 +57,8 @@ def steady(frame: np.ndarray, background_gray: np.ndarray, mask: np.ndarray) -> 
     small_mask = cv2.resize(mask, small.shape[1::-1], interpolation=cv2.INTER_NEAREST)
     warp = np.eye(2, 3, dtype=np.float32)
     try:
-        _, warp = cv2.findTransformECC(cv2.pyrDown(background_gray), small, warp, cv2.MOTION_TRANSLATION,
-                                       CRITERIA, small_mask, 3)
+        half = cv2.pyrDown(background_gray) if background_half is None else background_half
+        _, warp = cv2.findTransformECC(half, small, warp, cv2.MOTION_TRANSLATION, CRITERIA, small_mask, 3)
     except cv2.error:  # let the full-resolution alignment decide
         return False
     shift = 2.0 * warp[:, 2].astype(float)  # half-resolution pixels are two

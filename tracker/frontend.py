@@ -77,6 +77,7 @@ class FrontEnd:
         self.background_ycc = cv2.cvtColor(background, cv2.COLOR_BGR2YCrCb) if background.ndim == 3 else None
         self.previous: np.ndarray | None = None  # uint8 person mask of the previous frame
         self.background_gray = as_gray(background).astype(np.float32)
+        self.background_half = cv2.pyrDown(self.background_gray)  # the shake check's half resolution
         self.legs = LegAppearance()
         self.last_prior: PersonPrior | list[PersonPrior] | None = None  # the last the colour cut followed
 
@@ -90,25 +91,34 @@ class FrontEnd:
             mask = body_region(one, frame.shape[:2])
             region = mask if region is None else cv2.bitwise_or(region, mask)
         shift = np.zeros(2)
+        # the frame's YCrCb, converted once: the colour cut and (when the gain leaves the frame alone) the
+        # difference use it
+        ycc = cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb) if frame.ndim == 3 else None
+        alone = None  # segment_all of the frame by itself, when it was needed to place the person
         if p.stabilise:
             person = self.previous
             if person is None:  # no last place (first frame, after a loss): this frame's own silhouette
-                person = segment_all(frame, self.background, p.silhouette, self.background_ycc)[1]
-                person = person.astype(np.uint8)
-            shift = frame_shift(as_gray(frame), self.background_gray, person)
+                alone = segment_all(frame, self.background, p.silhouette, self.background_ycc, frame_ycc=ycc)
+                person = alone[1].astype(np.uint8)
+            shift = frame_shift(as_gray(frame), self.background_gray, person, self.background_half)
         aligned = shifted(frame, -shift) if shift.any() else None
         if aligned is not None:
             frame = aligned
-        ycc = cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb) if p.colour_cut and frame.ndim == 3 else None
+            ycc = cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb) if frame.ndim == 3 else None
+            alone = None
+        cut_ycc = ycc if p.colour_cut else None
         # without a figure this frame (after a poor fit) the colour cut keeps the last figure's rows: hip
         # and knees barely move up or down in a side view
         rows = prior or (self.last_prior if self.previous is not None else None)
-        exclude = None if rows is None or ycc is None else self.legs.foreign(ycc, rows)
+        exclude = None if rows is None or cut_ycc is None else self.legs.foreign(cut_ycc, rows)
         self.last_prior = rows
-        diff, sil, t, others = segment_all(frame, self.background, p.silhouette, self.background_ycc, region,
-                                           self.previous, exclude)
-        if isinstance(prior, PersonPrior) and ycc is not None:  # colours are learnt from one sure figure
-            self.legs.learn(ycc, prior, sil, others)
+        if alone is not None and region is None and exclude is None:  # the same call as above
+            diff, sil, t, others = alone
+        else:
+            diff, sil, t, others = segment_all(frame, self.background, p.silhouette, self.background_ycc,
+                                               region, self.previous, exclude, ycc)
+        if isinstance(prior, PersonPrior) and cut_ycc is not None:  # colours are learnt from one sure figure
+            self.legs.learn(cut_ycc, prior, sil, others)
         self.previous = sil.astype(np.uint8) if sil.any() else None
         dist = skel.quasi_euclidean_distance(sil)
         sk = skel.skeleton(dist, p.k)

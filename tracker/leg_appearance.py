@@ -35,10 +35,16 @@ WINDOW = 0.5  # the colours are compared this many heights either side of the fi
 
 def without_small(mask: np.ndarray, min_area: float) -> np.ndarray:
     """The bool mask without its 8-connected pieces smaller than min_area pixels."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    mask = mask.astype(np.uint8)
+    out = np.zeros(mask.shape, bool)
+    x, y, w, h = cv2.boundingRect(mask)  # the pieces are labelled within their bounding box only
+    if w == 0:
+        return out
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask[y:y + h, x:x + w], connectivity=8)
     keep = stats[:, cv2.CC_STAT_AREA] >= min_area
     keep[0] = False
-    return keep[labels]
+    out[y:y + h, x:x + w] = keep[labels]
+    return out
 
 
 def window(priors: list[PersonPrior], shape: tuple[int, int], top: float) -> tuple[slice, slice]:
@@ -148,15 +154,16 @@ class LegAppearance:
         priors = as_list(prior)
         if frame_ycc is None or not priors:
             return
-        core = silhouette.copy()
+        core = silhouette.view(np.uint8) if silhouette.dtype == bool else (silhouette > 0).view(np.uint8)
         for p in priors:  # where every figure has a thigh
-            core &= thigh_cores(p, silhouette.shape) > 0
+            core = cv2.bitwise_and(core, thigh_cores(p, silhouette.shape))
+        at = np.flatnonzero(core)  # the core's pixels, in the order of boolean indexing
         win = window(priors, others.shape, max(p.nodes[6, 1] for p in priors))
         # pieces larger than a foot only: a shoe or a hand the region left out is the person's own
         other = without_small(others[win], MIN_PIECE * priors[0].height ** 2)
         other = cv2.erode(other.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        if core.any():
-            self.person.add(bin_index(frame_ycc[core]))
+        if at.size:
+            self.person.add(bin_index(frame_ycc.reshape(-1, frame_ycc.shape[-1])[at]))
         if not other.any() or self.person.total < MIN_PIXELS * priors[0].height ** 2:
             return
         bins = bin_index(frame_ycc[win][other])

@@ -11,6 +11,7 @@ Everything else is `others`: recorded, never tracked.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -46,16 +47,16 @@ def body_region(prior: PersonPrior, shape: tuple[int, int]) -> np.ndarray:
     if not np.isfinite(nodes).all() or not h > 0:
         return out
 
-    def pt(p: np.ndarray) -> tuple[int, int]:
-        return int(round(p[0])), int(round(p[1]))
-
-    for (u, v), w in zip(figure.STICKS, PART_HALF_WIDTH, strict=True):
-        r = w * h + max(prior.margins[u], prior.margins[v])
-        cv2.line(out, pt(nodes[u]), pt(nodes[v]), 255, max(1, int(np.ceil(2 * r))))
+    h = float(h)
+    xy = [(round(x), round(y)) for x, y in nodes.tolist()]  # Python floats: the same doubles, less overhead
+    margins = prior.margins.tolist()
+    for (u, v), w in zip(figure.STICKS, PART_HALF_WIDTH.tolist(), strict=True):
+        r = w * h + max(margins[u], margins[v])
+        cv2.line(out, xy[u], xy[v], 255, max(1, math.ceil(2 * r)))
     for ankle in (9, 10):  # the foot: the heel a little behind the ankle, the toes well ahead
-        toe = nodes[ankle] + np.array([prior.direction * 0.75 * FOOT_LENGTH * h, 0.0])
-        width = max(1, int(np.ceil(2 * (0.04 * h + prior.margins[ankle]))))
-        cv2.line(out, pt(nodes[ankle]), pt(toe), 255, width)
+        toe_x = nodes[ankle, 0].item() + prior.direction * 0.75 * FOOT_LENGTH * h
+        width = max(1, math.ceil(2 * (0.04 * h + margins[ankle])))
+        cv2.line(out, xy[ankle], (round(toe_x), xy[ankle][1]), 255, width)
     hip_row = max(0, int(np.floor(nodes[6, 1])))
     x0 = max(0, int(np.floor(nodes[:, 0].min() - BAND * h)))
     x1 = min(shape[1], int(np.ceil(nodes[:, 0].max() + BAND * h)) + 1)
@@ -68,27 +69,43 @@ def components(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     return cv2.connectedComponentsWithStats(mask, connectivity=8)
 
 
+def blob_box(mask: np.ndarray) -> tuple[slice, slice] | None:
+    """The mask's bounding box with its top-left corner moved to even coordinates (None when empty):
+    labelling that box finds the blobs of the whole mask, numbered in the same order (OpenCV labels
+    2×2 blocks in raster order, and the blocks stay aligned), in a fraction of the time."""
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0:
+        return None
+    return slice(y - y % 2, y + h), slice(x - x % 2, x + w)
+
+
 def largest(mask: np.ndarray, min_area: int) -> np.ndarray:
     """uint8 0/255 mask of the largest blob (empty when it is smaller than min_area)."""
-    n, labels, stats = components(mask)[:3]
     out = np.zeros_like(mask)
+    box = blob_box(mask)
+    if box is None:
+        return out
+    n, labels, stats = components(mask[box])[:3]
     if n > 1:
         best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         if stats[best, cv2.CC_STAT_AREA] >= min_area:
-            out[labels == best] = 255
+            out[box] = cv2.compare(labels, best, cv2.CMP_EQ)
     return out
 
 
 def most_overlapping(mask: np.ndarray, previous: np.ndarray, min_area: int) -> np.ndarray:
     """uint8 mask of the blob sharing most pixels with the previous person (empty if none does)."""
-    n, labels, stats = components(mask)[:3]
     out = np.zeros_like(mask)
+    box = blob_box(mask)
+    if box is None:
+        return out
+    n, labels, stats = components(mask[box])[:3]
     if n <= 1:
         return out
-    shared = np.bincount(labels[previous > 0], minlength=n)[1:]
+    shared = np.bincount(labels[previous[box] > 0], minlength=n)[1:]
     best = 1 + int(np.argmax(shared))
     if shared[best - 1] > 0 and stats[best, cv2.CC_STAT_AREA] >= min_area:
-        out[labels == best] = 255
+        out[box] = cv2.compare(labels, best, cv2.CMP_EQ)
     return out
 
 

@@ -12,7 +12,10 @@ import numpy as np
 def sigma_field(skel: np.ndarray, dist: np.ndarray) -> np.ndarray:
     """σ_k = d(k)/3 at skeleton points, 0 elsewhere (paper: a third of the distance to the contour)."""
     skel = np.asarray(skel, bool)
-    return np.where(skel, np.asarray(dist, np.float32) / np.float32(3.0), np.float32(0.0)).astype(np.float32)
+    out = np.zeros(skel.shape, np.float32)
+    at = np.flatnonzero(skel)  # only the skeleton's few points are divided
+    out.ravel()[at] = np.asarray(dist, np.float32).ravel()[at] / np.float32(3.0)
+    return out
 
 
 # Points whose prefix lengths are within this factor share one stamping block (fewer, larger blocks).
@@ -41,10 +44,10 @@ def potential_gaussian(skel: np.ndarray, sigma: np.ndarray, tol: float = 1e-6) -
     """
     skel = np.asarray(skel, bool)
     h, w = skel.shape
-    ky, kx = np.nonzero(skel)
+    ky, kx = np.divmod(np.flatnonzero(skel), w)  # np.nonzero's points, in its order, ~10× faster
     if ky.size == 0:
         return np.ones((h, w), np.float32)
-    sig = np.asarray(sigma, np.float64)[ky, kx]
+    sig = np.asarray(sigma)[ky, kx].astype(np.float64)
     sig = np.where(sig > 0, sig, 1e-12)
     t_cut = math.log(1.0 / tol)  # 1 − exp(−t) < 1 − tol  ⇔  t < ln(1/tol)
     rad2 = 2.0 * t_cut * sig * sig  # R_k²: squared radius of influence
@@ -52,9 +55,11 @@ def potential_gaussian(skel: np.ndarray, sigma: np.ndarray, tol: float = 1e-6) -
     dy, dx, r2 = _offsets(pad)
     # n_k: length of the prefix of offsets with |o|² ≤ R_k²  (strict t < t_cut differs only by ≤ tol).
     n = np.searchsorted(r2, rad2, side="right")
-    hp, wp = h + 2 * pad, w + 2 * pad
+    # The stamps land in the skeleton's bounding box grown by R_max: a canvas of that size (row-major)
+    ymin, xmin = int(ky.min()), int(kx.min())
+    hp, wp = int(ky.max()) - ymin + 1 + 2 * pad, int(kx.max()) - xmin + 1 + 2 * pad
     flat_off = (dy * wp + dx).astype(np.int32)
-    base = ((ky + pad) * wp + (kx + pad)).astype(np.int32)
+    base = ((ky - ymin + pad) * wp + (kx - xmin + pad)).astype(np.int32)
     inv = (1.0 / (2.0 * sig * sig)).astype(np.float32)
     r2f = r2.astype(np.float32)
     t = np.full(hp * wp, np.inf, np.float32)
@@ -71,11 +76,11 @@ def potential_gaussian(skel: np.ndarray, sigma: np.ndarray, tol: float = 1e-6) -
         val = inv[pts, None] * r2f[None, :m]
         np.minimum.at(t, idx.ravel(), val.ravel())
         start = stop
-    # Only the skeleton's bounding box grown by R_max was stamped; everything else stays P = 1.
+    # Only the canvas was stamped (its part inside the image is kept); everything else stays P = 1.
     out = np.ones((h, w), np.float32)
-    y0, y1 = max(ky.min() - pad, 0), min(ky.max() + pad + 1, h)
-    x0, x1 = max(kx.min() - pad, 0), min(kx.max() + pad + 1, w)
-    t = t.reshape(hp, wp)[y0 + pad : y1 + pad, x0 + pad : x1 + pad]
+    y0, y1 = max(ymin - pad, 0), min(ymin - pad + hp, h)
+    x0, x1 = max(xmin - pad, 0), min(xmin - pad + wp, w)
+    t = t.reshape(hp, wp)[y0 - ymin + pad : y1 - ymin + pad, x0 - xmin + pad : x1 - xmin + pad]
     out[y0:y1, x0:x1] = 1.0 - np.exp(-t)
     return out
 

@@ -48,23 +48,26 @@ CHROMA_WEIGHT = 0.5
 CHROMA_SMEAR = 2  # px chroma errors reach beyond an edge after 4:2:0 subsampling and block coding
 
 
-def channel_differences(frame: np.ndarray, background: np.ndarray, background_ycc: np.ndarray | None = None
-                        ) -> tuple[np.ndarray, np.ndarray | None, float]:
+def channel_differences(frame: np.ndarray, background: np.ndarray, background_ycc: np.ndarray | None = None,
+                        frame_ycc: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None, float]:
     """(|ΔY|, max(|ΔCr|, |ΔCb|) or None for gray, chroma noise weight σ_Y / σ_C) against the background.
 
     The weight puts chroma in units of the brightness noise (robust σ, each ≥ 1; σ_C the noisier
     chroma channel): video chroma is far less noisy than Y, so there a colour change far above its
-    own noise (blue jeans on grey pavement) is found even when its brightness hardly changes."""
+    own noise (blue jeans on grey pavement) is found even when its brightness hardly changes.
+    frame_ycc: the frame's YCrCb, if already converted."""
     if frame.ndim != background.ndim:
         frame, background = as_gray(frame), as_gray(background)
     if frame.ndim == 2:
         return cv2.absdiff(frame, background), None, 0.0
     if background_ycc is None:
         background_ycc = cv2.cvtColor(background, cv2.COLOR_BGR2YCrCb)
-    diff = cv2.absdiff(cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb), background_ycc)
-    dy = np.ascontiguousarray(diff[:, :, 0])
-    sigma_c = max(noise_sigma(diff[:, :, 1]), noise_sigma(diff[:, :, 2]), 1.0)
-    return dy, cv2.max(diff[:, :, 1], diff[:, :, 2]), max(noise_sigma(dy), 1.0) / sigma_c
+    if frame_ycc is None:
+        frame_ycc = cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb)
+    diff = cv2.absdiff(frame_ycc, background_ycc)
+    dy, dcr, dcb = cv2.split(diff)
+    noise = channel_noise(diff)  # noise_sigma of each channel, from one histogram
+    return dy, cv2.max(dcr, dcb), max(noise[0], 1.0) / max(noise[1], noise[2], 1.0)
 
 
 def combine(dy: np.ndarray, chroma: np.ndarray | None) -> np.ndarray:
@@ -86,10 +89,29 @@ def compensate_gain(frame: np.ndarray, background: np.ndarray) -> np.ndarray:
     channels = frame.shape[2] if frame.ndim == 3 else 1
     f = frame[::8, ::8].reshape(-1, channels)
     b = background[::8, ::8].reshape(-1, channels)
-    g = np.median(b, axis=0) / np.maximum(np.median(f, axis=0), 1.0)
+    g = channel_medians(b) / np.maximum(channel_medians(f), 1.0)
     if np.all(np.abs(g - 1) < 0.01):
         return frame
-    return cv2.convertScaleAbs(frame.astype(np.float32) * g.reshape((1, 1, -1) if frame.ndim == 3 else ()))
+    if frame.dtype != np.uint8 or frame.size < 256:
+        shape = (1, 1, -1) if frame.ndim == 3 else ()
+        return cv2.convertScaleAbs(frame.astype(np.float32) * g.reshape(shape))
+    # uint8: the same product and rounding for each of the 256 values, applied as a lookup table (tiny
+    # arrays are left to the formula: OpenCV rounds a few elements by another code path than many)
+    lut = cv2.convertScaleAbs(np.arange(256, dtype=np.float32)[:, None] * g[None, :])
+    return cv2.LUT(frame, lut.reshape(256, 1, channels) if frame.ndim == 3 else lut.reshape(256))
+
+
+def channel_medians(values: np.ndarray) -> np.ndarray:
+    """float64 median of each column of an (n, channels) array, as np.median(values, axis=0) gives it;
+    uint8 columns by one histogram (a few times faster than sorting)."""
+    n, channels = values.shape
+    if values.dtype != np.uint8 or n == 0:
+        return np.median(values, axis=0)
+    hist = np.bincount((values + np.arange(channels, dtype=np.int32) * 256).ravel(), minlength=256 * channels)
+    cum = hist.reshape(channels, 256).cumsum(axis=1)
+    lo = (cum <= (n - 1) // 2).sum(axis=1)  # the ((n − 1) // 2)-th and (n // 2)-th smallest values
+    hi = (cum <= n // 2).sum(axis=1)
+    return (lo + hi) / 2.0
 
 
 def shadow_pixels(frame: np.ndarray, background: np.ndarray, candidates: np.ndarray, noise: float,
@@ -98,36 +120,79 @@ def shadow_pixels(frame: np.ndarray, background: np.ndarray, candidates: np.ndar
     the background darkened at its own hue: brightness ratio a = f·b / b·b within `ratio` and colour
     residual |f − a·b| within 3 × the noise."""
     out = np.zeros(candidates.shape, bool)
-    rows = np.flatnonzero(candidates.any(axis=1))
-    if rows.size == 0:
-        return out
-    first = int(np.ceil(rows[-1] - band * (rows[-1] - rows[0] + 1)))
-    ys, xs = np.nonzero(candidates[first:])
+    out[shadow_points(frame, background, candidates, noise, ratio, band)] = True
+    return out
+
+
+def shadow_points(frame: np.ndarray, background: np.ndarray, candidates: np.ndarray, noise: float,
+                  ratio: tuple[float, float], band: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """`shadow_pixels` as (rows, columns) of the shadow pixels (candidates: bool, or uint8 nonzero)."""
+    x0, y0, w, h = cv2.boundingRect(candidates.view(np.uint8) if candidates.dtype == bool else candidates)
+    if w == 0:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    first = max(0, int(np.ceil(y0 + h - 1 - band * h)))  # band = 1 from the top row: not row −1
+    ys, xs = np.divmod(np.flatnonzero(candidates[first:]), candidates.shape[1])  # np.nonzero, faster
     ys = ys + first
     f = frame[ys, xs].astype(np.float32)
     b = background[ys, xs].astype(np.float32)
     a = (f * b).sum(1) / np.maximum((b * b).sum(1), 1.0)
     residual = np.linalg.norm(f - a[:, None] * b, axis=1)
     is_shadow = (a >= ratio[0]) & (a <= ratio[1]) & (residual <= max(3.0, 3.0 * noise))
-    out[ys[is_shadow], xs[is_shadow]] = True
-    return out
+    return ys[is_shadow], xs[is_shadow]
+
+
+def median_and_noise(diff: np.ndarray) -> tuple[float, float]:
+    """(median, robust σ = 1.4826 × MAD) of a subsample of a difference image: the background's level and
+    noise. uint8 images by one histogram, exactly the values of np.median (halves of two middle values)."""
+    sample = diff[::4, ::4]
+    if sample.dtype != np.uint8 or sample.size == 0:
+        flat = sample.ravel().astype(np.float32)
+        med = float(np.median(flat))
+        return float(np.median(sample)), 1.4826 * float(np.median(np.abs(flat - np.float32(med))))
+    n = sample.size
+    hist = np.bincount(sample.ravel(), minlength=256)
+    cum = np.cumsum(hist)
+    lo, hi = np.searchsorted(cum, [(n - 1) // 2, n // 2], side="right")
+    twice = int(lo + hi)  # 2 × median: deviations are counted in halves, as exact integers
+    dev = np.bincount(np.abs(2 * np.arange(256) - twice), weights=hist, minlength=2 * 256)
+    dcum = np.cumsum(dev)
+    dlo, dhi = np.searchsorted(dcum, [(n - 1) // 2, n // 2], side="right")
+    return twice / 2.0, 1.4826 * float((dlo + dhi) / 4.0)
+
+
+def channel_noise(diff: np.ndarray) -> list[float]:
+    """`noise_sigma` of each channel of an (H, W, C) uint8 difference, from one histogram of all C."""
+    sample = diff[::4, ::4].reshape(-1, diff.shape[2])
+    n, channels = sample.shape
+    if n == 0:
+        return [noise_sigma(diff[:, :, c]) for c in range(channels)]
+    span = np.arange(channels) * 256
+    hist = np.bincount((sample + span.astype(np.int32)).ravel(), minlength=256 * channels)
+    cum = hist.reshape(channels, 256).cumsum(axis=1)
+    twice = (cum <= (n - 1) // 2).sum(axis=1) + (cum <= n // 2).sum(axis=1)  # 2 × median per channel
+    dev = np.abs(2 * np.arange(256)[None, :] - twice[:, None]) + 2 * span[:, None]  # 2·|v − median|
+    dcum = np.bincount(dev.ravel(), weights=hist, minlength=512 * channels).reshape(channels, 512).cumsum(1)
+    mad = ((dcum <= (n - 1) // 2).sum(axis=1) + (dcum <= n // 2).sum(axis=1)) / 4.0
+    return [1.4826 * float(m) for m in mad]
 
 
 def noise_sigma(diff: np.ndarray) -> float:
     """Robust σ of the background's difference noise (MAD of a subsample)."""
-    sample = diff[::4, ::4].ravel().astype(np.float32)
-    return 1.4826 * float(np.median(np.abs(sample - np.median(sample))))
+    return median_and_noise(diff)[1]
 
 
-def noise_floor(diff: np.ndarray, sigmas: float, noise: float | None = None) -> float:
-    """Threshold floor from the background noise: median + sigmas · robust σ (MAD) of the difference."""
-    med = float(np.median(diff[::4, ::4]))
-    return med + sigmas * max(noise_sigma(diff) if noise is None else noise, 1.0)
+def noise_floor(diff: np.ndarray, sigmas: float, noise: float | None = None,
+                level: tuple[float, float] | None = None) -> float:
+    """Threshold floor from the background noise: median + sigmas · robust σ (MAD) of the difference
+    (level: its `median_and_noise`, if known)."""
+    med, sigma = median_and_noise(diff) if level is None else level
+    return med + sigmas * max(sigma if noise is None else noise, 1.0)
 
 
-def threshold_value(diff: np.ndarray, params: SilhouetteParams, noise: float | None = None) -> float:
+def threshold_value(diff: np.ndarray, params: SilhouetteParams, noise: float | None = None,
+                    level: tuple[float, float] | None = None) -> float:
     """The threshold used on a difference image: fixed, Otsu's, or the automatic noise-based one."""
-    floor = noise_floor(diff, params.noise_sigmas, noise)
+    floor = noise_floor(diff, params.noise_sigmas, noise, level)
     if params.threshold == "otsu":
         otsu, _ = cv2.threshold(diff, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
         return max(float(otsu), floor)
@@ -167,11 +232,11 @@ def fill_holes(mask: np.ndarray, max_area: float = np.inf) -> np.ndarray:
         return mask
     crop = cv2.copyMakeBorder(mask[y:y + h, x:x + w], 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.bitwise_not(crop), connectivity=4)
-    outside = labels[0, 0]
-    small = [i for i in range(n) if i != outside and stats[i, cv2.CC_STAT_AREA] <= max_area]
+    small = stats[:, cv2.CC_STAT_AREA] <= max_area
+    small[labels[0, 0]] = False  # the outside
     out = mask.copy()
-    if small:
-        fill = np.isin(labels[1:-1, 1:-1], small)
+    if small.any():
+        fill = small[labels[1:-1, 1:-1]]
         out[y:y + h, x:x + w][fill] = 255
     return out
 
@@ -193,12 +258,25 @@ def foreground(diff: np.ndarray, params: SilhouetteParams, chroma: np.ndarray | 
     """(bool raw foreground, threshold, noise σ) of a combined difference; where chroma is cleaner than
     brightness (chroma_weight > CHROMA_WEIGHT), chroma_weight·|ΔC| above the threshold also counts,
     one pixel inside its own region (the codec's chroma smear beyond the body's edges is left out)."""
-    noise = noise_sigma(diff)
-    t = threshold_value(diff, params, noise)
-    fg = diff > t
+    fg, t, noise = foreground_mask(diff, params, chroma, chroma_weight)
+    return fg > 0, t, noise
+
+
+def above(image: np.ndarray, t: float) -> np.ndarray:
+    """uint8 0/255 mask of image > t for a uint8 image (OpenCV compares with floor(t), the same there)."""
+    return cv2.threshold(image, t, 255, cv2.THRESH_BINARY)[1]
+
+
+def foreground_mask(diff: np.ndarray, params: SilhouetteParams, chroma: np.ndarray | None = None,
+                    chroma_weight: float = 0.0) -> tuple[np.ndarray, float, float]:
+    """`foreground` with the mask as uint8 0/255 (what the morphology takes)."""
+    level = median_and_noise(diff)
+    noise = level[1]
+    t = threshold_value(diff, params, noise, level)
+    fg = above(diff, t) if diff.dtype == np.uint8 else np.where(diff > t, 255, 0).astype(np.uint8)
     if chroma is not None and chroma_weight > CHROMA_WEIGHT:
-        strong = cv2.convertScaleAbs(chroma, alpha=chroma_weight) > t
-        fg |= cv2.erode(np.where(strong, 255, 0).astype(np.uint8), KERNEL, iterations=CHROMA_SMEAR) > 0
+        strong = above(cv2.convertScaleAbs(chroma, alpha=chroma_weight), t)
+        fg = cv2.bitwise_or(fg, cv2.erode(strong, KERNEL, iterations=CHROMA_SMEAR))
     return fg, t, noise
 
 
@@ -214,11 +292,11 @@ def silhouette_from_difference(diff: np.ndarray, params: SilhouetteParams,
     frames, the raw chroma difference with its noise weight, and the frame for shadows). The person is
     chosen by `person_identity.select_person` (region: where the prior figure can be; previous: the
     previous person mask); `exclude` (bool) is foreground known not to be the person (`leg_appearance`)."""
-    fg, t, noise = foreground(diff, params, chroma, chroma_weight)
+    fg, t, noise = foreground_mask(diff, params, chroma, chroma_weight)
     if params.shadows and frame is not None and frame.ndim == 3 and background is not None \
-            and background.ndim == 3 and fg.any():
-        fg &= ~shadow_pixels(frame, background, fg, noise, params.shadow_ratio, params.shadow_band)
-    cleaned = clean(np.where(fg, 255, 0).astype(np.uint8))
+            and background.ndim == 3:
+        fg[shadow_points(frame, background, fg, noise, params.shadow_ratio, params.shadow_band)] = 0
+    cleaned = clean(fg)
     kept = cleaned if exclude is None else without(cleaned, exclude)
     if region is None and previous is None:
         mask = largest_component(kept, params.min_area)
@@ -248,12 +326,15 @@ def segment(frame: np.ndarray, background: np.ndarray, params: SilhouetteParams 
 
 def segment_all(frame: np.ndarray, background: np.ndarray, params: SilhouetteParams = SilhouetteParams(),
                 background_ycc: np.ndarray | None = None, region: np.ndarray | None = None,
-                previous: np.ndarray | None = None, exclude: np.ndarray | None = None
-                ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
-    """`segment` plus the bool mask of the other foreground (blobs and pieces not taken as the person)."""
+                previous: np.ndarray | None = None, exclude: np.ndarray | None = None,
+                frame_ycc: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """`segment` plus the bool mask of the other foreground (blobs and pieces not taken as the person);
+    frame_ycc: the frame's YCrCb, if already converted (used when the gain leaves the frame as it is)."""
+    given = frame
     if params.gain:
         frame = compensate_gain(frame, background)
-    dy, chroma, weight = channel_differences(frame, background, background_ycc)
+    dy, chroma, weight = channel_differences(frame, background, background_ycc,
+                                             frame_ycc if frame is given and frame.ndim == 3 else None)
     diff = combine(dy, chroma)
     sil, t, others = silhouette_from_difference(diff, params, frame, background, chroma, weight, region,
                                                 previous, exclude)

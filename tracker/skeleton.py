@@ -26,11 +26,6 @@ _XKERNEL = np.array([[1, 0, 1], [0, 0, 0], [1, 0, 1]], np.uint8)
 # genuinely nonzero difference p + q·√2 of such distances is > 2e-4 for them.
 EPS = 1e-4
 
-# The 8 neighbour offsets (dy, dx) and their step lengths |PQ|.
-_NEIGHBOURS = tuple(
-    (dy, dx, SQRT2 if dy and dx else 1.0) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx
-)
-
 
 def quasi_euclidean_distance(mask: np.ndarray) -> np.ndarray:
     """Montanari's distance of every foreground pixel to the background (float32, background 0).
@@ -84,9 +79,14 @@ def significance(dist: np.ndarray) -> np.ndarray:
     pad = np.zeros((h + 2, w + 2), np.float64)
     pad[1:-1, 1:-1] = dist[y0:y1, x0:x1]
     d = pad[1:-1, 1:-1]
-    best = np.full((h, w), -np.inf)
-    for dy, dx, step in _NEIGHBOURS:
-        np.maximum(best, pad[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] - step, out=best)
+    # max over the neighbours of d(Q) − |PQ|, as the max over the straight and over the diagonal ones
+    # less their step: x ↦ x − c rounds monotonically, so that is exactly the max of the differences
+    rows = np.maximum(pad[:, :-2], pad[:, 2:])  # left/right neighbours, for every padded row
+    straight = np.maximum(np.maximum(pad[:-2, 1:-1], pad[2:, 1:-1]), rows[1:-1])
+    straight -= 1.0
+    diagonal = np.maximum(rows[:-2], rows[2:])
+    diagonal -= SQRT2
+    best = np.maximum(straight, diagonal, out=straight)
     s = d - best
     s[(d <= 0) | (s < EPS)] = 0.0
     out[y0:y1, x0:x1] = s
