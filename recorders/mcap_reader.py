@@ -125,16 +125,12 @@ def nan_list(values: list) -> list[float]:
 
 
 def read_mcap_field(path: Path, topic: str, frame: int) -> np.ndarray:
-    """One image / field / DP table of frame `frame`, decoded from its topic only."""
-    scan = Scan(path, (topic,))
-    for t, message in scan.messages():
-        if t.startswith("/dp/"):
-            payload = json.loads(message.data)
-            if payload["frame"] == frame:
-                return np.array(payload["table"], dtype=float).reshape(payload["table_shape"])
-        elif message.sequence == frame:
-            return decode_image(t, message.data, scan.schemas.get(message.channel_id, ""))
-    raise InputError(path, f"no {topic} at frame {frame}")
+    """One image / field / DP table of frame `frame`, from the chunks that can hold it (read_mcap_fields:
+    one chunk of a finished file, not every chunk up to the frame)."""
+    got = read_mcap_fields(path, topic, [frame])
+    if frame not in got:
+        raise InputError(path, f"no {topic} at frame {frame}")
+    return got[frame]
 
 
 def read_mcap_fields(path: Path, topic: str, frames: Iterable[int]) -> dict[int, np.ndarray]:

@@ -2,8 +2,11 @@
 
 Images use Foxglove's well-known protobuf schemas (frame RawImage bgr8, or CompressedImage PNG/JPEG; masks
 mono8 and fields 32FC1 RawImage, sticks ImageAnnotations, log Log); figure, angles, status, energy and DP
-tables are JSON channels carrying `frame`. log_time = start + frame·1e9/fps, sequence = frame. zstd chunks.
-The writer's chunk indexes (for the summary written at close) wait in a temporary file: memory stays flat.
+tables are JSON channels carrying `frame`. log_time = start + frame·1e9/fps, sequence = frame. zstd chunks,
+built in place (mcap_writer.ChunkWriter: images copied straight into the chunk, their protobuf bytes put
+together around them; the stick annotations' bytes made in one numpy pass); separate_images=True puts the
+images in chunks of their own. The writer's chunk indexes (for the summary written at close) wait in a
+temporary file: memory stays flat.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.data_stream import RecordBuilder
 from mcap.records import ChunkIndex
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
+from mcap.writer import Writer
 from mcap_protobuf.schema import register_schema
 
 from tracker import figure
@@ -37,6 +40,7 @@ from tracker.tracking import FrameResult
 from . import names
 from .base import Recorder, dumps, floats, jsonable, number
 from .heap import release_freed_memory
+from .mcap_writer import ChunkWriter, Payload, ProtoBytesField, varint
 
 CAMERA = "camera"  # frame_id of every image and annotation
 FRAME_FORMATS = ("raw", "png", "jpeg")
@@ -73,6 +77,12 @@ def exact(a: np.ndarray) -> list[float | str]:
     return values
 
 
+def f64(a: np.ndarray | None) -> np.ndarray | None:
+    """A float array as a flat float64 array for orjson, which writes it as base.floats would: the same
+    shortest numbers, NaN / inf as null (~5× faster than a list of Python floats)."""
+    return None if a is None else np.ascontiguousarray(a, dtype=np.float64).ravel()
+
+
 def stamp(ns: int) -> Timestamp:
     return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
 
@@ -83,6 +93,28 @@ def raw_image(ns: int, image: np.ndarray, encoding: str) -> RawImage:
     h, w = data.shape[:2]
     return RawImage(timestamp=stamp(ns), frame_id=CAMERA, width=w, height=h, encoding=encoding,
                     step=data.strides[0], data=data.tobytes())
+
+
+RAW_BYTES = {"mono8": 1, "bgr8": 3, "32FC1": 4}  # bytes per pixel
+RAW_DATA_FIELD = RawImage.DESCRIPTOR.fields_by_name["data"].number
+RAW_TAIL = RawImage(frame_id=CAMERA).SerializeToString()  # frame_id is numbered after data
+
+
+def raw_image_payload(ns: int, image: np.ndarray, encoding: str, mask: bool = False) -> ProtoBytesField:
+    """The bytes raw_image(ns, image, encoding) serializes to (the same bytes), with the pixels copied
+    straight into the MCAP chunk; mask=True writes a bool (or 0/1) mask as mono8 0/255 on the way."""
+    h, w = image.shape[:2]
+    step = w * RAW_BYTES[encoding]
+    head = RawImage(timestamp=stamp(ns), width=w, height=h, encoding=encoding, step=step).SerializeToString()
+    if mask:
+        src = image.view(np.uint8) if image.dtype == bool else image.astype(np.uint8)
+        def fill(out: np.ndarray) -> None:
+            np.multiply(src.reshape(-1), np.uint8(255), out=out)
+    else:
+        def fill(out: np.ndarray) -> None:
+            data = np.ascontiguousarray(image, dtype="<f4" if encoding == "32FC1" else np.uint8)
+            out[:] = data.reshape(-1).view(np.uint8)
+    return ProtoBytesField(head, RAW_DATA_FIELD, h * step, fill, RAW_TAIL)
 
 
 def stick_annotations(ns: int, nodes: np.ndarray, colour: tuple[float, float, float]) -> ImageAnnotations:
@@ -98,6 +130,44 @@ def stick_annotations(ns: int, nodes: np.ndarray, colour: tuple[float, float, fl
         PointsAnnotation(timestamp=stamp(ns), type=PointsAnnotation.POINTS, points=pts,
                          outline_color=c, fill_color=c, thickness=4.0),
     ])
+
+
+# foxglove.Point2 {x = 1, y = 2} as the element of a repeated field 3 (PointsAnnotation.points): tag, length,
+# then both doubles with their tags (little-endian, as protobuf writes them).
+POINT_FIELDS = np.dtype([("tag", "u1"), ("len", "u1"), ("x_tag", "u1"), ("x", "<f8"), ("y_tag", "u1"),
+                         ("y", "<f8")])
+STICK_ENDS = np.asarray(figure.STICKS).ravel()  # the line list's points: both ends of every stick
+
+
+def encoded_points(points: np.ndarray) -> bytes:
+    """PointsAnnotation's `points` field of an n×2 array, encoded in one go (as protobuf encodes it)."""
+    out = np.empty(len(points), dtype=POINT_FIELDS)
+    out["tag"], out["len"], out["x_tag"], out["y_tag"] = 3 << 3 | 2, POINT_FIELDS.itemsize - 2, 0x09, 0x11
+    out["x"], out["y"] = points[:, 0], points[:, 1]
+    return out.tobytes()
+
+
+class StickAnnotationBytes:
+    """stick_annotations(ns, nodes, colour).SerializeToString(), built from bytes: the colour and thickness
+    fields are serialized once, the points in one numpy pass (~10× faster than 31 Point2 objects). The
+    same bytes, but for a coordinate of exactly 0.0, which protobuf leaves out (the same message)."""
+
+    def __init__(self, colour: tuple[float, float, float]) -> None:
+        c = Color(r=colour[0], g=colour[1], b=colour[2], a=1.0)
+        self.tails = (PointsAnnotation(outline_color=c, thickness=2.0).SerializeToString(),
+                      PointsAnnotation(outline_color=c, fill_color=c, thickness=4.0).SerializeToString())
+
+    def __call__(self, ns: int, nodes: np.ndarray | None) -> bytes:
+        if nodes is None or not np.all(np.isfinite(nodes)):
+            return b""
+        nodes = np.asarray(nodes, dtype=float)
+        out = []
+        for kind, points, tail in ((PointsAnnotation.LINE_LIST, nodes[STICK_ENDS], self.tails[0]),
+                                   (PointsAnnotation.POINTS, nodes, self.tails[1])):
+            head = PointsAnnotation(timestamp=stamp(ns), type=kind).SerializeToString()
+            body = head + encoded_points(points) + tail
+            out.append(b"\x12" + varint(len(body)) + body)  # ImageAnnotations.points (field 2)
+        return b"".join(out)
 
 
 class PackedChunkIndexes:
@@ -141,24 +211,29 @@ class McapRecorder(Recorder):
     """Writes `<path>` (.mcap): protobuf images, JSON records, a metadata record; flushed every N frames."""
 
     def __init__(self, path: str | Path, flush_every: int = 30, frame_format: str = "raw",
-                 jpeg_quality: int = 90, chunk_size: int = 8 << 20) -> None:
+                 jpeg_quality: int = 90, chunk_size: int = 8 << 20, separate_images: bool = False) -> None:
         """frame_format: "raw" (RawImage bgr8/mono8, lossless, zstd in the chunk: ~3× cheaper than PNG),
         "png" (lossless CompressedImage) or "jpeg" (lossy, `jpeg_quality`). chunk_size is uncompressed
         bytes: ~10 frames a chunk (a read_field decompresses one); flush() also closes a chunk every
-        `flush_every` frames, what a killed run keeps. Chunk indexes wait in a temporary file."""
+        `flush_every` frames, what a killed run keeps. Chunk indexes wait in a temporary file.
+        separate_images=True: images in chunks of their own, so the table is read without decompressing
+        them (a 10-minute run's table: 45 s instead of 300 s), but damage in an image chunk then shows
+        only when that image is read (off by default: `inspect` and `report` say the file is damaged)."""
         if frame_format not in FRAME_FORMATS:
             raise ValueError(f"frame_format must be one of {FRAME_FORMATS}, got {frame_format!r}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_every = flush_every
         self.frame_format = frame_format
+        self.separate_images = separate_images
         self.jpeg_quality = jpeg_quality
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self.writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self.writer = ChunkWriter(self._file, chunk_size=chunk_size)
         self.chunk_indexes = pack_chunk_indexes(self.writer)
         self.writer.start(profile="", library="stickgait")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
+        self._sticks = {topic: StickAnnotationBytes(c) for topic, c in STICK_COLOURS.items()}
         self.start_ns = time.time_ns()
         self.fps: float | None = None
         self._closed = False
@@ -182,17 +257,21 @@ class McapRecorder(Recorder):
                                                                      json_schema(schema)))
             encoding = MessageEncoding.Protobuf if proto is not None else MessageEncoding.JSON
             self._channels[topic] = self.writer.register_channel(topic, encoding, self._schemas[schema])
+            if self.separate_images and topic in names.IMAGES:
+                self.writer.separate(self._channels[topic])
         return self._channels[topic]
 
-    def _proto(self, topic: str, message: Any, frame: int, ns: int) -> None:
-        cid = self._channel(topic, type(message).DESCRIPTOR.full_name, type(message))
-        self.writer.add_message(cid, log_time=ns, data=message.SerializeToString(), publish_time=ns,
-                                sequence=frame)
+    def _proto(self, topic: str, message: Any, frame: int, ns: int, proto: type | None = None) -> None:
+        """A protobuf message, or (with its class `proto`) a Payload of its serialized bytes."""
+        proto = proto or type(message)
+        cid = self._channel(topic, proto.DESCRIPTOR.full_name, proto)
+        data = message if isinstance(message, Payload | bytes) else message.SerializeToString()
+        self.writer.add_message(cid, log_time=ns, data=data, publish_time=ns, sequence=frame)
 
     def _json(self, topic: str, schema: str, payload: dict[str, Any], ns: int) -> None:
-        """A JSON record; the payload holds plain values (base.floats / number / exact) or finite float64
-        arrays. orjson writes the same shortest round-trip numbers as json, ~20× faster (the DP tables are
-        ~600 floats a frame: json took ~1 ms)."""
+        """A JSON record; the payload holds plain values (base.floats / number / exact) or float64 arrays
+        (f64: NaN / inf written as null, as base.floats does). orjson writes the same shortest round-trip
+        numbers as json, ~20× faster (the DP tables are ~600 floats a frame: json took ~1 ms)."""
         cid = self._channel(topic, schema)
         data = orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY)
         self.writer.add_message(cid, log_time=ns, data=data, publish_time=ns, sequence=payload["frame"])
@@ -211,15 +290,16 @@ class McapRecorder(Recorder):
 
     def write(self, result: FrameResult, frame: np.ndarray) -> None:
         ns, i, front = self.log_time(result), result.index, result.front
-        self._proto(names.FRAME, self._frame_image(ns, frame), i, ns)
-        self._proto(names.SILHOUETTE, raw_image(ns, front.silhouette.astype(np.uint8) * 255, "mono8"), i, ns)
-        self._proto(names.SKELETON, raw_image(ns, front.skeleton.astype(np.uint8) * 255, "mono8"), i, ns)
-        self._proto(names.SIGMA, raw_image(ns, front.sigma, "32FC1"), i, ns)
+        image = self._frame_image(ns, frame)
+        self._proto(names.FRAME, image, i, ns, RawImage if isinstance(image, Payload) else None)
+        for topic, mask in ((names.SILHOUETTE, front.silhouette), (names.SKELETON, front.skeleton)):
+            self._proto(topic, raw_image_payload(ns, mask, "mono8", mask=True), i, ns, RawImage)
+        self._proto(names.SIGMA, raw_image_payload(ns, front.sigma, "32FC1"), i, ns, RawImage)
         potential = front.potential if front.potential is not None else front.potential_squared
         if potential is not None:
-            self._proto(names.POTENTIAL, raw_image(ns, potential, "32FC1"), i, ns)
+            self._proto(names.POTENTIAL, raw_image_payload(ns, potential, "32FC1"), i, ns, RawImage)
         for topic, nodes in ((names.STICK_PREDICTED, result.predicted), (names.STICK_FITTED, result.nodes)):
-            self._proto(topic, stick_annotations(ns, nodes, STICK_COLOURS[topic]), i, ns)
+            self._proto(topic, self._sticks[topic](ns, nodes), i, ns, ImageAnnotations)
         self._records(result, ns)
         level = Log.INFO if result.status == "ok" else Log.WARNING
         self._log(ns, level, f"frame {i}: {result.status}, energy {result.energy:.4g}", i)
@@ -228,10 +308,10 @@ class McapRecorder(Recorder):
             self.writer.flush()
             release_freed_memory()
 
-    def _frame_image(self, ns: int, frame: np.ndarray) -> RawImage | CompressedImage:
-        """The input frame as RawImage (bgr8 / mono8) or as a PNG / JPEG CompressedImage."""
+    def _frame_image(self, ns: int, frame: np.ndarray) -> ProtoBytesField | CompressedImage:
+        """The input frame as RawImage (bgr8 / mono8, a Payload) or as a PNG / JPEG CompressedImage."""
         if self.frame_format == "raw":
-            return raw_image(ns, frame, "mono8" if frame.ndim == 2 else "bgr8")
+            return raw_image_payload(ns, frame, "mono8" if frame.ndim == 2 else "bgr8")
         params = [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality] if self.frame_format == "jpeg" else []
         ok, buf = cv2.imencode("." + self.frame_format, frame, params)
         if not ok:
@@ -242,8 +322,8 @@ class McapRecorder(Recorder):
     def _records(self, r: FrameResult, ns: int) -> None:
         base = {"frame": int(r.index), "time_s": float(r.time_s)}
         self._json(names.FIGURE, "stickgait.Figure", {
-            **base, "direction": int(r.direction), "nodes": floats(r.nodes), "predicted": floats(r.predicted),
-            "vector": floats(r.vector), "lengths": floats(r.lengths)}, ns)
+            **base, "direction": int(r.direction), "nodes": f64(r.nodes), "predicted": f64(r.predicted),
+            "vector": f64(r.vector), "lengths": f64(r.lengths)}, ns)
         predicted: list[float | None] = [None] * len(names.ANGLE_NAMES)
         if r.alpha_predicted is not None:
             ap = np.asarray(r.alpha_predicted, dtype=float)
@@ -256,12 +336,12 @@ class McapRecorder(Recorder):
             "head_score": None if r.head_score is None else number(r.head_score),
             "flags": jsonable(r.flags)}, ns)
         self._json(names.ENERGY, "stickgait.Energy", {
-            **base, "energy": number(r.energy), "stick_energy": floats(r.stick_energy)}, ns)
+            **base, "energy": number(r.energy), "stick_energy": f64(r.stick_energy)}, ns)
         for k, (area, table) in enumerate(zip(r.areas or [], r.tables or [], strict=False)):
             table = np.asarray(table, dtype=float)
             flat = np.ascontiguousarray(table.ravel())
             self._json(names.dp(k), "stickgait.DPTable", {
-                **base, "origin": floats(area.origin), "step": float(area.step),
+                **base, "origin": f64(area.origin), "step": float(area.step),
                 "shape": [int(n) for n in area.shape], "table_shape": list(table.shape),
                 "table": flat if np.isfinite(flat).all() else exact(flat)}, ns)
 

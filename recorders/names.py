@@ -21,6 +21,17 @@ IMAGES = (FRAME, SILHOUETTE, SKELETON, SIGMA, POTENTIAL)
 MASKS = (SILHOUETTE, SKELETON)
 # α0 … α9 are named after their sticks, the clinical angles after themselves.
 ANGLE_NAMES = STICK_NAMES + CLINICAL_NAMES
+# Rerun: the angles as a few entities of many series ("<angle> fitted", "<angle> predicted"), one per plot
+# of the layout plus one of the stick angles: 4 chunks a flush instead of 30 (each a footer entry held
+# until close) and 4 rows a frame instead of 30. MCAP keeps a topic per angle (/angles/<name>).
+ANGLE_GROUPS: dict[str, tuple[str, ...]] = {
+    "/angles/hip_flex": ("hip_flex_a", "hip_flex_b"),
+    "/angles/knee_flex": ("knee_flex_a", "knee_flex_b"),
+    "/angles/trunk_tilt": ("trunk_tilt",),
+    "/angles/sticks": STICK_NAMES,
+}
+assert sorted(sum(ANGLE_GROUPS.values(), ())) == sorted(ANGLE_NAMES)
+WHICH = ("fitted", "predicted")
 
 
 def dp(node: int) -> str:
@@ -28,8 +39,18 @@ def dp(node: int) -> str:
     return f"/dp/{NODE_NAMES[node]}"
 
 
+def angle_series(group: str) -> list[tuple[str, str]]:
+    """(angle, "fitted" / "predicted") of each series of a Rerun angle entity, in order."""
+    return [(name, which) for name in ANGLE_GROUPS[group] for which in WHICH]
+
+
+def angle_group(name: str) -> str:
+    """The Rerun entity holding the series of angle `name`."""
+    return next(g for g, members in ANGLE_GROUPS.items() if name in members)
+
+
 def angle(name: str, which: str) -> str:
-    """Entity of an angle series: `which` is "fitted" or "predicted" (Rerun: /angles/<name>/<which>)."""
+    """Entity of one angle series in .rrd files written before ANGLE_GROUPS (/angles/<name>/<which>)."""
     return f"/angles/{name}/{which}"
 
 

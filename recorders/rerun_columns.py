@@ -15,6 +15,7 @@ import functools
 from collections.abc import Callable, Iterable
 from typing import Any
 
+import cv2
 import numpy as np
 import pyarrow as pa
 import rerun as rr
@@ -48,12 +49,60 @@ def byte_rows(rows: list[np.ndarray] | list[bytes], datatype: pa.DataType) -> pa
     return pa.ListArray.from_arrays(pa.array(offsets), pa.array(np.concatenate(flat)), type=datatype)
 
 
-def image_buffers(rows: list[np.ndarray]) -> pa.Array:
+class RowBuffer:
+    """Image rows of one size written in place, back to back, into one buffer (no per-row array, no
+    concatenation when sent): `next_row()` gives the bytes to fill. send_columns takes the buffer without
+    copying and holds it until the chunk is written, so the next rows go to a new buffer (`clear()`); a
+    spare buffer reused once released saved no measurable time and held 4 MB an entity more."""
+
+    def __init__(self, row_bytes: int, rows: int) -> None:
+        self.row_bytes, self.rows = row_bytes, 0
+        self.data = np.empty(row_bytes * max(1, rows), dtype=np.uint8)
+
+    def next_row(self) -> np.ndarray:
+        start, end = self.rows * self.row_bytes, (self.rows + 1) * self.row_bytes
+        if end > len(self.data):
+            grown = np.empty(2 * len(self.data), dtype=np.uint8)
+            grown[:start] = self.data[:start]
+            self.data = grown
+        self.rows += 1
+        return self.data[start:end]
+
+    def __len__(self) -> int:
+        return self.rows
+
+    def clear(self) -> None:
+        """Forget the rows (after they were sent): the next ones go to a new buffer, never over the sent
+        ones (which a sink may still be reading)."""
+        self.rows = 0
+        self.data = np.empty_like(self.data)
+
+    def column(self) -> pa.Array:
+        """The rows as the buffer column Rerun's images take (the buffer itself, not a copy)."""
+        offsets = np.arange(self.rows + 1, dtype=np.int32) * np.int32(self.row_bytes)
+        return pa.ListArray.from_arrays(pa.array(offsets), pa.array(self.data[:self.rows * self.row_bytes]),
+                                        type=rr.components.ImageBufferBatch._ARROW_DATATYPE)
+
+
+def to_float16(field: np.ndarray, out: np.ndarray) -> None:
+    """`field` rounded to float16 into `out` (H×W float16), bit for bit as numpy's astype: OpenCV's
+    conversion uses the CPU's F16C instructions, ~20× faster than numpy's (0.23 ms a 256×240 field)."""
+    if field.dtype != np.float32 or field.shape != out.shape:  # cv2 would round float64 twice
+        out[...] = field
+        return
+    got = cv2.multiply(field, 1.0, dst=out, dtype=cv2.CV_16F)
+    if got is not out and not np.shares_memory(got, out):  # OpenCV reallocated (should not happen)
+        out[...] = got
+
+
+def image_buffers(rows: list[np.ndarray] | RowBuffer) -> pa.Array:
     """The rows' image bytes as the buffer column Rerun's images take."""
+    if isinstance(rows, RowBuffer):
+        return rows.column()
     return byte_rows([image_buffer(a) for a in rows], rr.components.ImageBufferBatch._ARROW_DATATYPE)
 
 
-def segmentation_buffer_columns(rows: list[np.ndarray]) -> Any:
+def segmentation_buffer_columns(rows: list[np.ndarray] | RowBuffer) -> Any:
     """Masks of the entity's one static format."""
     return rr.SegmentationImage.columns(buffer=image_buffers(rows))
 
@@ -64,7 +113,7 @@ def depth_columns(rows: list[np.ndarray]) -> Any:
     return rr.DepthImage.columns(buffer=image_buffers(rows), format=[image_format(a) for a in rows])
 
 
-def depth_buffer_columns(rows: list[np.ndarray]) -> Any:
+def depth_buffer_columns(rows: list[np.ndarray] | RowBuffer) -> Any:
     """DepthImages of the entity's one static format."""
     return rr.DepthImage.columns(buffer=image_buffers(rows))
 
@@ -76,6 +125,11 @@ def jpeg_columns(rows: list[bytes]) -> Any:
 
 def scalar_columns(rows: list[float]) -> Any:
     return rr.Scalars.columns(scalars=np.asarray(rows, dtype=np.float64))
+
+
+def multi_scalar_columns(rows: list[np.ndarray]) -> Any:
+    """Rows of several scalars each (one per series of the entity)."""
+    return rr.Scalars.columns(scalars=np.stack(rows).astype(np.float64))
 
 
 def text_log_columns(rows: list[tuple[str, str]]) -> Any:
@@ -107,6 +161,21 @@ class PendingColumns:
         times.append(time_s)
         values.append(value)
         self._bytes[entity] += nbytes
+
+    def add_row(self, entity: str, build: Callable[[RowBuffer], Any], frame: int, time_s: float,
+                row_bytes: int, max_bytes: int) -> np.ndarray:
+        """Queue one image row of `entity` and return its `row_bytes` bytes to fill: the entity's rows lie
+        in one RowBuffer (sized for `max_bytes`, what it queues before being sent) given to `build`."""
+        if entity not in self._rows or not isinstance(self._rows[entity][3], RowBuffer):
+            self._rows[entity] = (build, [], [], RowBuffer(row_bytes, -(-max_bytes // row_bytes)))
+            self._bytes[entity] = 0
+        _, frames, times, rows = self._rows[entity]
+        if rows.row_bytes != row_bytes:
+            raise ValueError(f"{entity}: rows of {rows.row_bytes} bytes queued, got one of {row_bytes}")
+        frames.append(frame)
+        times.append(time_s)
+        self._bytes[entity] += row_bytes
+        return rows.next_row()
 
     def nbytes(self, entity: str) -> int:
         """Bytes queued for `entity` (as declared to `add`)."""

@@ -2,11 +2,14 @@
 
 The frame is stored as JPEG and the float fields as float16 (for viewing; the MCAP keeps full precision).
 Timelines: `frame` (sequence) and `video_time` (duration). Rows are queued and sent as one chunk per entity
-(rerun_columns): every `flush_every` frames when given, else after as much video as is
-already in the file (1, 2, 4, 8 s…), at most `flush_seconds`; an image entity whose queued rows reach
-`chunk_bytes` is sent on its own in between. Every chunk's footer entry (~2 KB) stays in memory until close,
-so few chunks keep a long run's memory growth small; a killed run loses at most half its video, and at most
-`flush_seconds` of it (the .mcap, flushed every second, keeps more).
+(rerun_columns; images written in place into one buffer per entity and chunk): every `flush_every` frames when
+given, else after as much video as is already in the file (1, 2, 4, 8 s…), at most `flush_seconds`; an
+image entity whose queued rows reach `chunk_bytes` is sent on its own in between. Every chunk's footer
+entry (~3-5 KB measured, images or not) stays in memory until close, so few chunks keep a long run's memory
+growth small: the angles are 4 entities of many series (names.ANGLE_GROUPS). Image chunks stay at 4 MB
+(8 MB halved their count but raised the peak by ~80 MB in tools/bench_recorders.py --long). A killed run
+loses at most half its video, and at most `flush_seconds` of it (the .mcap, flushed every second, keeps
+more).
 """
 
 from __future__ import annotations
@@ -33,14 +36,19 @@ from .rerun_columns import (
     image_format,
     jpeg_columns,
     keypoints_columns,
+    multi_scalar_columns,
     scalar_columns,
     segmentation_buffer_columns,
     text_log_columns,
+    to_float16,
 )
 
 PREDICTED_CLASS, FITTED_CLASS, SILHOUETTE_CLASS, SKELETON_CLASS = 1, 2, 3, 4
 STICKS = {names.STICK_PREDICTED: (PREDICTED_CLASS, 1.5), names.STICK_FITTED: (FITTED_CLASS, 2.0)}  # radius
 PREDICTED_RGB, FITTED_RGB = (255, 200, 0), (0, 220, 255)
+# Per angle entity: the series' positions in [fitted, predicted of each of names.ANGLE_NAMES, in order].
+ANGLE_INDEX = {g: np.array([2 * names.ANGLE_NAMES.index(n) + names.WHICH.index(w)
+                            for n, w in names.angle_series(g)]) for g in names.ANGLE_GROUPS}
 FIRST_FLUSH_S = 1.0  # video seconds in the file before the first flush (then the interval doubles)
 
 
@@ -70,9 +78,10 @@ def annotation_context() -> rr.AnnotationContext:
     ])
 
 
-def angle_view(name: str, angles: tuple[str, ...]) -> rrb.TimeSeriesView:
-    """`angles`, fitted vs predicted (their SeriesLines names and widths tell them apart)."""
-    return rrb.TimeSeriesView(name=name, origin="/angles", contents=[f"/angles/{n}/**" for n in angles])
+def angle_view(name: str, group: str) -> rrb.TimeSeriesView:
+    """The angles of one entity (names.ANGLE_GROUPS), fitted vs predicted (their SeriesLines names and
+    widths tell them apart)."""
+    return rrb.TimeSeriesView(name=name, origin="/angles", contents=[group])
 
 
 def blueprint() -> rrb.Blueprint:
@@ -93,9 +102,8 @@ def blueprint() -> rrb.Blueprint:
     )
     dp = rrb.Grid(*(rrb.Spatial2DView(origin=names.dp(i)) for i in range(len(figure.NODE_NAMES))),
                   name="DP cost tables")
-    joints = [angle_view("hip flexion", ("hip_flex_a", "hip_flex_b")),
-              angle_view("knee flexion", ("knee_flex_a", "knee_flex_b")),
-              angle_view("trunk tilt", ("trunk_tilt",))]
+    joints = [angle_view("hip flexion", "/angles/hip_flex"), angle_view("knee flexion", "/angles/knee_flex"),
+              angle_view("trunk tilt", "/angles/trunk_tilt")]
     track = rrb.TimeSeriesView(name="status / energy", origin="/track")
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -183,12 +191,11 @@ class RerunRecorder(Recorder):
             rec.log(entity, rr.Points2D.from_fields(class_ids=[cls], radii=[radius],
                                                     keypoint_ids=np.arange(len(figure.NODE_NAMES))),
                     static=True)
-        for name in names.ANGLE_NAMES:
-            colour = series_colour(name)
-            rec.log(names.angle(name, "fitted"), rr.SeriesLines(names=f"{name} fitted", widths=2.5,
-                                                                 colors=[colour]), static=True)
-            rec.log(names.angle(name, "predicted"), rr.SeriesLines(names=f"{name} predicted", widths=1,
-                                                                   colors=[colour]), static=True)
+        for group in names.ANGLE_GROUPS:
+            series = names.angle_series(group)
+            rec.log(group, rr.SeriesLines(names=[f"{n} {w}" for n, w in series],
+                                          widths=[2.5 if w == "fitted" else 1.0 for _, w in series],
+                                          colors=[series_colour(n) for n, _ in series]), static=True)
         rec.log(names.STATUS, rr.SeriesPoints(names="status (0 ok, 1 low, 2 lost)", marker_sizes=2),
                 static=True)
         rec.log(names.ENERGY, rr.SeriesLines(names="energy"), static=True)
@@ -220,20 +227,16 @@ class RerunRecorder(Recorder):
             self._start_text = None
         encoded = jpeg(frame, self.jpeg_quality)
         add(names.FRAME, jpeg_columns, i, t, encoded, len(encoded))
-        masks = ((names.SILHOUETTE, front.silhouette, SILHOUETTE_CLASS), (names.SKELETON, front.skeleton,
-                                                                           SKELETON_CLASS))
-        for entity, mask, cls in masks:
-            image = mask.view(np.uint8) * np.uint8(cls) if mask.dtype == bool else mask.astype(np.uint8) * cls
-            self._one_format(entity, rr.SegmentationImage, image)
-            add(entity, segmentation_buffer_columns, i, t, image, image.nbytes)
-        sigma = front.sigma.astype(np.float16)
-        self._one_format(names.SIGMA, rr.DepthImage, sigma)
-        add(names.SIGMA, depth_buffer_columns, i, t, sigma, sigma.nbytes)
+        for entity, mask, cls in ((names.SILHOUETTE, front.silhouette, SILHOUETTE_CLASS),
+                                  (names.SKELETON, front.skeleton, SKELETON_CLASS)):
+            src = mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)
+            row = self._image_row(entity, rr.SegmentationImage, segmentation_buffer_columns, i, t, src)
+            np.multiply(src, np.uint8(cls), out=row)  # class ids: the annotation context colours them
         potential = front.potential if front.potential is not None else front.potential_squared
-        if potential is not None:
-            potential = potential.astype(np.float16)
-            self._one_format(names.POTENTIAL, rr.DepthImage, potential)
-            add(names.POTENTIAL, depth_buffer_columns, i, t, potential, potential.nbytes)
+        for entity, field in ((names.SIGMA, front.sigma), (names.POTENTIAL, potential)):
+            if field is not None:
+                to_float16(field, self._image_row(entity, rr.DepthImage, depth_buffer_columns, i, t, field,
+                                                  np.float16))
         for k, table in enumerate(result.tables or []):
             add(names.dp(k), depth_columns, i, t, np.asarray(table, dtype=np.float32))
         if result.predicted is not None:
@@ -257,17 +260,33 @@ class RerunRecorder(Recorder):
             if big:
                 self.chunks += self.pending.send(self.rec, big)
 
-    def _one_format(self, entity: str, archetype: type, image: np.ndarray) -> None:
+    def _image_row(self, entity: str, archetype: type, build, i: int, t: float, image: np.ndarray,
+                   dtype: type | None = None) -> np.ndarray:
+        """The H×W array (of `image`'s shape, in `dtype` or its own) to write frame i's image of `entity`
+        into: a row of the entity's queued buffer, whose format is logged once (_one_format); when live, the
+        same row is queued for the live stream (sent once filled, at the end of write(); a buffer is never
+        reused, see RowBuffer.clear)."""
+        dtype = np.dtype(dtype or image.dtype)
+        self._one_format(entity, archetype, image.shape, dtype)
+        row_bytes = image.size * dtype.itemsize
+        row = self.pending.add_row(entity, build, i, t, row_bytes, max(self.chunk_bytes, row_bytes))
+        row = row.view(dtype).reshape(image.shape)
+        if self.live is not None:
+            self.live_pending.add(entity, build, i, t, row)
+        return row
+
+    def _one_format(self, entity: str, archetype: type, shape: tuple, dtype: np.dtype) -> None:
         """Log the format of `entity`'s images once, static (the frame size is fixed for a run; a static
         value would hide a different per-row one, so a change is refused)."""
-        key = (image.shape, image.dtype)
+        key = (shape, dtype)
         known = self._formats.setdefault(entity, key)
         if known is key:  # first image: its format goes into the file before any of its rows
             for rec in self._streams:
-                rec.log(entity, archetype.from_fields(format=image_format(image)), static=True)
+                rec.log(entity, archetype.from_fields(format=image_format(np.empty(shape, dtype))),
+                        static=True)
                 rec.flush()
         elif known != key:
-            raise ValueError(f"{entity}: image size changed within a run, {known[0]} → {image.shape}")
+            raise ValueError(f"{entity}: image size changed within a run, {known[0]} → {shape}")
 
     def flush_interval(self) -> int:
         """Frames to queue before the next flush: `flush_every`, or as many as are in the file (at least
@@ -286,15 +305,16 @@ class RerunRecorder(Recorder):
         release_freed_memory()
 
     def _angles(self, result: FrameResult) -> None:
+        """One row of every angle entity: its series' values (predicted NaN on a frame without one)."""
         i, t = result.index, result.time_s
         fitted = np.concatenate([result.alpha, result.clinical]).astype(float)
-        for name, v in zip(names.ANGLE_NAMES, fitted.tolist(), strict=True):
-            self._add(names.angle(name, "fitted"), scalar_columns, i, t, v)
+        predicted = np.full(len(names.ANGLE_NAMES), np.nan)
         if result.alpha_predicted is not None:
             ap = np.asarray(result.alpha_predicted, dtype=float)
             predicted = np.concatenate([ap, figure.clinical_angles(ap)])
-            for name, v in zip(names.ANGLE_NAMES, predicted.tolist(), strict=True):
-                self._add(names.angle(name, "predicted"), scalar_columns, i, t, v)
+        both = np.stack([fitted, predicted], axis=1).ravel()  # angle k fitted at 2k, predicted at 2k + 1
+        for group, take in ANGLE_INDEX.items():
+            self._add(group, multi_scalar_columns, i, t, both[take])
 
     def close(self) -> None:
         """Flush everything and finish the .rrd (footer included); idempotent."""

@@ -133,11 +133,24 @@ def entity_columns(store, content: str | list[str], component: str) -> dict[str,
     return out
 
 
-def scalars(cols: dict[str, np.ndarray]) -> dict[int, float]:
-    """frame → the scalar logged for it."""
+def scalars(cols: dict[str, np.ndarray], series: int = 0) -> dict[int, float]:
+    """frame → the scalar logged for it (of the entity's `series`-th series)."""
     vals = cols["values"].to_pylist()
-    return {int(f): float("nan") if v is None or not v else float(v[0]) for f, v in zip(cols["frame"], vals,
-                                                                                          strict=True)}
+    return {int(f): float("nan") if v is None or len(v) <= series or v[series] is None else float(v[series])
+            for f, v in zip(cols["frame"], vals, strict=True)}
+
+
+def fitted_angles(series: dict[str, dict[str, np.ndarray]]) -> dict[str, dict[int, float]]:
+    """angle → frame → its fitted value, from the angle entities (names.ANGLE_GROUPS) or, in a file
+    written before them, from /angles/<name>/fitted; angles the file lacks are absent."""
+    out = {}
+    for name in names.ANGLE_NAMES:
+        group, legacy = names.angle_group(name), names.angle(name, "fitted")
+        if group in series:
+            out[name] = scalars(series[group], names.angle_series(group).index((name, "fitted")))
+        elif legacy in series:
+            out[name] = scalars(series[legacy])
+    return out
 
 
 def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -149,16 +162,18 @@ def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         batch = ch.to_record_batch()
         if "TextDocument:text" in batch.column_names:
             meta = json.loads(batch.column("TextDocument:text").to_pylist()[-1][-1])
-    angles = [names.angle(n, "fitted") for n in names.ANGLE_NAMES]
-    series = entity_columns(store, [names.STATUS, names.ENERGY, *angles], "Scalars:scalars")
+    legacy = [names.angle(n, "fitted") for n in names.ANGLE_NAMES]
+    series = entity_columns(store, [names.STATUS, names.ENERGY, *names.ANGLE_GROUPS, *legacy],
+                            "Scalars:scalars")
     sticks = entity_columns(store, names.STICK_FITTED, "Points2D:positions").get(names.STICK_FITTED)
     if sticks is None or names.STATUS not in series:
         if not complete:
             raise InputError(path, f"damaged recording: no complete frame ({store.problem})")
         raise InputError(path, "not a stickgait recording (no fitted figure or status)")
-    per = {e: scalars(c) for e, c in series.items()}
+    per = {e: scalars(series[e]) for e in (names.STATUS, names.ENERGY) if e in series}
+    per.update(fitted_angles(series))
     frames = [int(f) for f in sticks["frame"] if all(int(f) in per.get(e, {}) for e in
-                                                     (names.STATUS, names.ENERGY, *angles))]
+                                                     (names.STATUS, names.ENERGY, *names.ANGLE_NAMES))]
     keep = np.isin(sticks["frame"], frames)
     positions = sticks["values"].filter(pa.array(keep)).to_pylist()
     nodes = np.array([[p if p is not None else (np.nan, np.nan) for p in row] for row in positions],
@@ -166,8 +181,7 @@ def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     status = [STATUSES[int(per[names.STATUS][f])] for f in frames]
     table = build_table(np.array(frames), sticks["time_ns"][keep] / 1e9, status,
                         np.array([per[names.ENERGY][f] for f in frames]), nodes,
-                        {n: np.array([per[a][f] for f in frames]) for n, a in zip(names.ANGLE_NAMES, angles,
-                                                                                    strict=True)})
+                        {n: np.array([per[n][f] for f in frames]) for n in names.ANGLE_NAMES})
     meta["complete"] = complete
     meta["frames_read"] = len(frames)
     if not complete:

@@ -172,6 +172,35 @@ def test_rrd_fields_are_what_was_logged(run):
     assert np.mean(np.abs(frame.astype(int) - scene.frames[k])) < 3
 
 
+def test_rrd_angle_entities_hold_every_angle_fitted_and_predicted(run):
+    """Each angle entity (names.ANGLE_GROUPS: one per plot of the layout, one of the stick angles) holds
+    one series per angle and kind, named in its static SeriesLines: every frame's fitted and predicted
+    angles (predicted NaN on a frame the tracker had no prediction for)."""
+    from recorders import names
+    from recorders.rrd_reader import entity_columns, open_store
+    from tracker.figure import clinical_angles
+
+    _, results, out = run
+    store = open_store(path_of(out, "rrd"))
+    columns = entity_columns(store, list(names.ANGLE_GROUPS), "Scalars:scalars")
+    assert set(columns) == set(names.ANGLE_GROUPS)
+    assert any(r.alpha_predicted is None for r in results) and any(r.alpha_predicted is not None
+                                                                 for r in results)
+    for group, cols in columns.items():
+        series = names.angle_series(group)
+        assert list(cols["frame"]) == [r.index for r in results]
+        for r, row in zip(results, cols["values"].to_pylist(), strict=True):
+            ap = None if r.alpha_predicted is None else np.asarray(r.alpha_predicted, dtype=float)
+            predicted = np.full(15, np.nan) if ap is None else np.concatenate([ap, clinical_angles(ap)])
+            values = {"fitted": np.concatenate([r.alpha, r.clinical]), "predicted": predicted}
+            want = [values[which][names.ANGLE_NAMES.index(name)] for name, which in series]
+            np.testing.assert_array_equal(np.array(row, dtype=float), want, err_msg=group)
+        static = [ch.to_record_batch() for ch in store.stream().filter(content=group, is_static=True)]
+        labels = [b.column("SeriesLines:names").to_pylist()[-1] for b in static
+                  if "SeriesLines:names" in b.column_names]
+        assert labels == [[f"{name} {which}" for name, which in series]]
+
+
 def test_rrd_has_its_blueprint(run):
     from rerun.chunk import RrdReader
     assert RrdReader(path_of(run[2], "rrd")).blueprints()
@@ -228,7 +257,7 @@ def test_rrd_chunks_follow_the_frames_not_the_clock(run, tmp_path):
     for chunk in open_store(path).stream().filter(is_static=False):
         chunks[chunk.entity_path] = chunks.get(chunk.entity_path, 0) + 1
     per_frame = [names.FRAME, names.SILHOUETTE, names.SIGMA, names.STICK_FITTED, names.STATUS,
-                 names.angle("knee_flex_a", "fitted"), names.dp(9)]
+                 names.angle_group("knee_flex_a"), names.dp(9)]
     assert {e: chunks.get(e) for e in per_frame} == {e: n // every for e in per_frame}
     table, _ = read_recording(path)
     assert_table_equal(table, expected_table(results), n)
@@ -271,7 +300,7 @@ def test_rrd_rows_go_out_after_as_much_video_as_the_file_holds(run, tmp_path):
             rec.write(r, f)
     assert_rerun_cli_accepts(path)
     spans = [list(range(a, b)) for a, b in ((0, 4), (4, 8), (8, 16), (16, 24), (24, 28))]
-    for entity in (names.STATUS, names.STICK_FITTED, names.angle("knee_flex_a", "fitted"), names.dp(9),
+    for entity in (names.STATUS, names.STICK_FITTED, names.angle_group("knee_flex_a"), names.dp(9),
                    names.FRAME):  # a JPEG frame is far below chunk_bytes
         assert chunk_frames(path, entity) == spans, entity
     sigma_chunks = [[0, 1, 2], [3], [4, 5, 6], [7], [8, 9, 10], [11, 12, 13], [14, 15], [16, 17, 18],
@@ -330,6 +359,12 @@ def test_live_stream_follows_the_run_while_the_file_waits(run, tmp_path):
                     except InputError:  # nothing complete yet
                         pass
             assert got == list(range(12)) and rec.chunks == 0  # 4 live sends of 3 frames; the file: none
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                for k in (0, 5, 11):  # the live images are the frames' own (their rows are not reused early)
+                    np.testing.assert_array_equal(read_field(saved, "sigma", k),
+                                                  results[k].front.sigma.astype(np.float16))
+                    np.testing.assert_array_equal(read_field(saved, "skeleton", k), results[k].front.skeleton)
         table, meta = read_recording(tmp_path / "file.rrd")
         assert list(table["frame"]) == list(range(13)) and meta["complete"]
     finally:
@@ -469,12 +504,26 @@ def test_truncated_rrd_yields_the_frames_before_the_cut(run, tmp_path):
     assert counts[0] < counts[1] < counts[2] == N_FRAMES
 
 
-def damaged_files(run, tmp_path) -> list[Path]:
+def zeroed_in_a_chunk_of(path: Path, topic: str) -> bytes:
+    """The .mcap's bytes with 64 zeroed in the middle of the first chunk holding `topic` (its CRC fails)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    channel = next(c for c, ch in summary.channels.items() if ch.topic == topic)
+    chunk = next(c for c in summary.chunk_indexes if channel in c.message_index_offsets)
+    data = bytearray(path.read_bytes())
+    at = chunk.chunk_start_offset + chunk.chunk_length // 2
+    data[at: at + 64] = bytes(64)
+    return bytes(data)
+
+
+def damaged_files(run, tmp_path, topic: str) -> list[Path]:
+    """Files a reader of `topic` must refuse ("zeroed.mcap": a chunk holding `topic` is damaged)."""
     out = run[2]
-    mcap = bytearray(path_of(out, "mcap").read_bytes())
-    mcap[len(mcap) // 3: len(mcap) // 3 + 64] = bytes(64)  # inside a chunk: its CRC fails
-    files = {"zeroed.mcap": bytes(mcap), "junk.mcap": b"not an mcap" * 50, "junk.rrd": b"not an rrd" * 50,
-             "empty.mcap": b"", "junk.poses.csv": b"a,b\n1,2\n",
+    files = {"zeroed.mcap": zeroed_in_a_chunk_of(path_of(out, "mcap"), topic),
+             "junk.mcap": b"not an mcap" * 50, "junk.rrd": b"not an rrd" * 50, "empty.mcap": b"",
+             "junk.poses.csv": b"a,b\n1,2\n",
              "cut.rrd": path_of(out, "rrd").read_bytes()[:5000], "notes.txt": b"hello"}
     paths = []
     for name, data in files.items():
@@ -484,10 +533,41 @@ def damaged_files(run, tmp_path) -> list[Path]:
 
 
 def test_damaged_or_foreign_files_give_one_line_input_errors(run, tmp_path):
-    for path in damaged_files(run, tmp_path):
+    for path in damaged_files(run, tmp_path, "/track/status"):
         with pytest.raises(InputError) as err:
             read_recording(path)
         assert "\n" not in str(err.value) and str(path) in str(err.value), path
+
+
+def test_mcap_images_can_be_in_chunks_of_their_own(run, tmp_path):
+    """separate_images=True: the table's records and the images are in separate chunks, so reading the
+    table decompresses no image chunk, and a damaged image chunk leaves the table whole (by default the
+    table's records share chunks with the images and such damage makes the file unreadable)."""
+    from mcap.reader import make_reader
+
+    from recorders import names
+
+    scene, results, _ = run
+    path = tmp_path / "separate.mcap"
+    with McapRecorder(path, flush_every=4, separate_images=True) as rec:
+        rec.begin(meta_of(results))
+        for r, f in zip(results, scene.frames, strict=True):
+            rec.write(r, f)
+    assert_rerun_cli_accepts(path)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    images = {c for c, ch in summary.channels.items() if ch.topic in names.IMAGES}
+    kinds = [bool(images & c.message_index_offsets.keys()) for c in summary.chunk_indexes]
+    assert all(not (images & c.message_index_offsets.keys()) or c.message_index_offsets.keys() <= images
+               for c in summary.chunk_indexes)
+    assert kinds.count(True) == kinds.count(False) == N_FRAMES // 4  # two chunks a flush
+    np.testing.assert_array_equal(read_field(path, "sigma", 9), results[9].front.sigma)
+    damaged = tmp_path / "damaged_images.mcap"
+    damaged.write_bytes(zeroed_in_a_chunk_of(path, names.SIGMA))
+    table, _ = read_recording(damaged)
+    assert_table_equal(table, expected_table(results))
+    with pytest.raises(InputError):
+        read_fields(damaged, "sigma", range(N_FRAMES))
 
 
 def test_missing_field_is_an_input_error(run):
@@ -572,7 +652,7 @@ def test_read_fields_of_a_truncated_mcap_gives_the_recovered_frames(run, tmp_pat
 
 
 def test_read_fields_of_damaged_files_are_one_line_input_errors(run, tmp_path):
-    for path in damaged_files(run, tmp_path):
+    for path in damaged_files(run, tmp_path, "/video/frame"):
         if path.name == "cut.rrd":
             continue  # a .rrd cut short is read up to the cut (absent frames are absent)
         with pytest.raises(InputError) as err:

@@ -22,6 +22,7 @@ from analysis.report import make_report, report_paths
 from analysis.rerun_cycles import cycle_series
 from recorders.readers import read_recording
 from recorders.rerun_cycles import ROOT, read_cycle_series, verify
+from recorders.rrd_reader import END, FILE_HEADER, MESSAGE_HEADER
 
 SUFFIXES = (".rrd", ".poses.csv", ".mcap")
 # 70 frames at 30 fps, 105 steps/min (34.3-frame stride) starting at 80 % of leg a's cycle: heel strikes
@@ -227,17 +228,38 @@ def test_sibling_rrd_of_another_run_is_left_alone(walk, short, tmp_path):
     assert base.with_name("walk.rrd").read_bytes() == data[: len(data) // 2]
 
 
+RRD_CHUNK = 2  # message kind of a data chunk (1: store info, 3: blueprint activation)
+
+
+def rrd_chunks(data: bytes) -> list[tuple[int, int]]:
+    """(payload offset, payload length) of every data chunk of a .rrd stream (rrd_reader's framing)."""
+    out, offset = [], FILE_HEADER
+    while offset + MESSAGE_HEADER.size <= len(data):
+        kind, length = MESSAGE_HEADER.unpack_from(data, offset)
+        if kind == END:
+            break
+        if kind == RRD_CHUNK:
+            out.append((offset + MESSAGE_HEADER.size, length))
+        offset += MESSAGE_HEADER.size + length
+    return out
+
+
 def test_rrd_damaged_inside_a_chunk_is_left_alone(walk, tmp_path):
     """Bytes flipped inside the sibling .rrd's chunks: the report is written, the damaged file untouched
     (rerun's decoder can abort the process on such a chunk, so it is verified in a subprocess first)."""
     base = copy_run(walk, tmp_path / "run")
     rrd = base.with_name("walk.rrd")
     data = walk.with_name("walk.rrd").read_bytes()
+    # An image chunk's pixels carry no checksum (damage there just shows as noise): flip bytes in the
+    # middle of the three smallest chunks, scalar and text ones, where decoding must notice.
+    small = sorted(rrd_chunks(data), key=lambda m: m[1])[:3]
+    assert small
     refused = 0
-    for fraction in (0.3, 0.6, 0.75):
+    for start, length in small:
         damaged = bytearray(data)
-        at = int(len(data) * fraction)
-        damaged[at: at + 64] = bytes(b ^ 0xFF for b in damaged[at: at + 64])
+        at = start + length // 4
+        n = min(64, length // 2)
+        damaged[at: at + n] = bytes(b ^ 0xFF for b in damaged[at: at + n])
         rrd.write_bytes(bytes(damaged))
         result = make_report(base.with_name("walk.poses.csv"))
         assert result.paths.html.is_file()

@@ -1,9 +1,11 @@
 """Recorder sizes and speed: bytes and CPU time per frame of each format, and memory over a long run.
 
-Usage: python tools/bench_recorders.py [--long N] [--pace FPS]
-Tracks the bundled 90-frame scene once, then writes its results through each recorder alone (the MCAP
-with each frame format) and through all three at once. CPU ms/frame counts every thread of the process
-(rerun encodes and writes on its own threads), so on one core it is what the recorders take from tracking.
+Usage: python tools/bench_recorders.py [--long N] [--pace FPS] [--repeat K]
+Tracks the bundled 90-frame scene once (timed: tracking + recorders gives the fps of a real run on one
+core), then writes its results through each recorder alone (the MCAP with each frame format) and through
+all three at once, each K times (the fastest is printed: CPU time on a shared machine is noisy). CPU
+ms/frame counts every thread of the process (rerun encodes and writes on its own threads), so on one core
+it is what the recorders take from tracking.
 With --long N, writes N frames (the 90 results cycled, renumbered) through all three and prints the
 resident memory (lowest and highest of samples every 10 frames) in twelve windows, its growth per frame
 (least-squares lines through the windows), the indexes that grow with the file, and how long the readers
@@ -119,21 +121,32 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--long", type=int, default=0, help="frames of the long run (18000 = 10 min at 30 fps)")
     ap.add_argument("--pace", type=float, default=0.0, help="space the long run's writes to this frame rate")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="write each recorder this many times, print the fastest (shared machines are noisy)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     scene = render_scene(SceneParams())
+    c0 = time.process_time()
     results = track_scene(scene)
+    track_ms = 1000 * (time.process_time() - c0) / len(results)
     n, meta = len(results), {"input": "bench", "fps": 30.0}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
+        def fastest(make_sink) -> tuple[float, float]:
+            """(wall s, CPU s) of the fastest of `repeat` writes of the run (each a new recorder)."""
+            return min((write(make_sink(), results, scene.frames, n, meta) for _ in range(args.repeat)),
+                       key=lambda wc: wc[1])
+
         for fmt, make in ALONE.items():
             path = out / f"one.{fmt.replace(' ', '_')}"
-            wall, cpu = write(make(path), results, scene.frames, n, meta)
+            wall, cpu = fastest(lambda make=make, path=path: make(path))
             print(f"{fmt:>10}: {path.stat().st_size / n / 1024:7.1f} KiB/frame, "
                   f"{1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
-        wall, cpu = write(FanOut(*(make(out / f"all.{fmt}") for fmt, make in MAKERS.items())), results,
-                          scene.frames, n, meta)
+        wall, cpu = fastest(lambda: FanOut(*(make(out / f"all.{fmt}") for fmt, make in MAKERS.items())))
         print(f" all three: {1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
+        both = track_ms + 1000 * cpu / n
+        print(f"tracking {track_ms:.1f} ms/frame CPU (this scene, once) + all three recorders: "
+              f"{both:.1f} ms/frame, {1000 / both:.0f} fps on one core")
         if args.long:
             step = max(1, args.long // 12)
             print(f"long run: {args.long} frames through all three"

@@ -1,0 +1,236 @@
+"""An mcap Writer whose chunks are built in place: one reused buffer that images are copied (or converted)
+straight into, one reused zstd context, and ISA-L's CRC-32.
+
+mcap 1.6's Writer builds every message record in a BytesIO (a frame's ~0.8 MB of images copied three
+times, into fresh pages: about half the sink's CPU went to page faults), makes a new zstd context per chunk
+and takes zlib's CRC-32 (~1 GB/s, ISA-L's is ~10× faster). The bytes written are the same records: the
+chunk, message-index, chunk-index and summary records are still written by mcap's own record classes.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import Chunk, ChunkIndex
+from mcap.writer import CompressionType, Writer
+
+try:  # the same CRC-32 (zlib's polynomial), ~10× faster
+    from isal.isal_zlib import crc32
+except ImportError:  # pragma: no cover - isal has no wheel for this platform
+    from zlib import crc32
+
+MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log and publish time
+MESSAGE_FIELDS = 2 + 4 + 8 + 8  # the record length counts the fields after it, then the data
+ZSTD_LEVEL = 3  # zstandard.compress's default; 1 or below is slower here, and 3× larger (a 512 KiB window)
+
+
+class Payload:
+    """Message data written straight into the chunk: `nbytes` of it, by `write_into(uint8 array)`."""
+
+    nbytes: int
+
+    def write_into(self, out: np.ndarray) -> None:
+        raise NotImplementedError
+
+
+def varint(n: int) -> bytes:
+    """Protobuf's base-128 varint of a non-negative int."""
+    out = bytearray()
+    while n >= 0x80:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+class ProtoBytesField(Payload):
+    """A protobuf message whose `bytes` field `field_number` is filled in place, serialized as protobuf
+    does (fields in number order): `head` (the fields numbered below it), the field's tag and `size`, the
+    bytes `fill(out)` writes into the uint8 array `out`, then `tail` (the fields numbered above it)."""
+
+    def __init__(self, head: bytes, field_number: int, size: int, fill: Callable[[np.ndarray], None],
+                 tail: bytes = b"") -> None:
+        self.head = head + varint(field_number << 3 | 2) + varint(size)
+        self.size, self.fill, self.tail = size, fill, tail
+        self.nbytes = len(self.head) + size + len(tail)
+
+    def write_into(self, out: np.ndarray) -> None:
+        h, n = len(self.head), self.size
+        out[:h] = np.frombuffer(self.head, np.uint8)
+        self.fill(out[h:h + n])
+        out[h + n:] = np.frombuffer(self.tail, np.uint8)
+
+
+class ChunkBuffer:
+    """The records of the chunk being built, in one buffer reused for every chunk (mcap's ChunkBuilder
+    interface, as the Writer uses it); message indexes as (log time, offset) lists per channel."""
+
+    def __init__(self, capacity: int) -> None:
+        self._buf = np.empty(max(capacity, 1 << 16), dtype=np.uint8)
+        self.count = 0
+        self.num_messages = 0
+        self.message_start_time = self.message_end_time = 0
+        self.message_indices: dict[int, list[tuple[int, int]]] = {}
+
+    def _reserve(self, n: int) -> np.ndarray:
+        """The next `n` bytes of the buffer (grown when full), counted as written."""
+        start, end = self.count, self.count + n
+        if end > len(self._buf):
+            grown = np.empty(max(end, 2 * len(self._buf)), dtype=np.uint8)
+            grown[:start] = self._buf[:start]
+            self._buf = grown
+        self.count = end
+        return self._buf[start:end]
+
+    def add_record(self, record: Any) -> None:
+        """A schema or channel record (written by its mcap record class)."""
+        builder = RecordBuilder()
+        record.write(builder)
+        data = builder.end()
+        self._reserve(len(data))[:] = np.frombuffer(data, np.uint8)
+
+    add_channel = add_schema = add_record
+
+    def add_message(self, channel_id: int, sequence: int, log_time: int, publish_time: int,
+                    data: bytes | Payload) -> None:
+        if self.num_messages == 0:
+            self.message_start_time = self.message_end_time = log_time
+        else:
+            self.message_start_time = min(self.message_start_time, log_time)
+            self.message_end_time = max(self.message_end_time, log_time)
+        self.message_indices.setdefault(channel_id, []).append((log_time, self.count))
+        self.num_messages += 1
+        payload = isinstance(data, Payload)
+        n = data.nbytes if payload else len(data)
+        record = self._reserve(MESSAGE_HEADER.size + n)
+        MESSAGE_HEADER.pack_into(record, 0, Opcode.MESSAGE, MESSAGE_FIELDS + n, channel_id, sequence,
+                                 log_time, publish_time)
+        if payload:
+            data.write_into(record[MESSAGE_HEADER.size:])
+        else:
+            record[MESSAGE_HEADER.size:] = np.frombuffer(data, np.uint8)
+
+    def view(self) -> memoryview:
+        """The chunk's records so far (valid until the next add)."""
+        return memoryview(self._buf[:self.count])
+
+    def end(self) -> memoryview:
+        return self.view()
+
+    def reset(self) -> None:
+        self.count = self.num_messages = 0
+        self.message_start_time = self.message_end_time = 0
+        self.message_indices = {}
+
+
+def message_index_record(channel_id: int, records: list[tuple[int, int]]) -> bytes:
+    """A MessageIndex record (as mcap.records.MessageIndex writes it), packed in one go."""
+    entries = np.array(records, dtype="<u8").tobytes()
+    head = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(entries), channel_id, len(entries))
+    return head + entries
+
+
+class ChunkLanes:
+    """The Writer's chunk builder as two: messages of the `separated` channels (the images) in chunks of
+    their own, all others in theirs, so a reader of the small records (the poses table) decompresses only
+    those (a 10-minute .mcap's table took 5 minutes when every 8 MB image chunk held some). Schemas and
+    channels go into both (identical repeats are allowed): each chunk read alone knows its channels."""
+
+    def __init__(self, chunk_size: int) -> None:
+        self.records = ChunkBuffer(1 << 20)
+        self.separate = ChunkBuffer(chunk_size + chunk_size // 4)
+        self.separated: set[int] = set()
+
+    def add_record(self, record: Any) -> None:
+        self.records.add_record(record)
+        self.separate.add_record(record)
+
+    add_channel = add_schema = add_record
+
+    @property
+    def count(self) -> int:
+        return max(self.records.count, self.separate.count)
+
+    def lane(self, channel_id: int) -> ChunkBuffer:
+        return self.separate if channel_id in self.separated else self.records
+
+
+class ChunkWriter(Writer):
+    """mcap.writer.Writer (zstd chunks) with chunks built in place (ChunkBuffer), `Payload` message data
+    written straight into them, one zstd context for every chunk and a fast CRC-32; the messages of channels
+    given to `separate()` go to chunks of their own (ChunkLanes)."""
+
+    def __init__(self, output: Any, chunk_size: int = 8 << 20, level: int = ZSTD_LEVEL) -> None:
+        super().__init__(output, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        for name in ("chunk_builder", "statistics", "record_builder", "stream", "chunk_indices"):
+            if not hasattr(self, f"_Writer__{name}"):
+                raise RuntimeError(f"mcap Writer has no {name} (mcap version changed?)")
+        self._lanes = ChunkLanes(chunk_size)
+        self._Writer__chunk_builder = self._lanes
+        self._chunk_size = chunk_size
+        # A window as large as the chunk: every earlier frame in it can be matched (the background repeats);
+        # level 3's own window (2 MiB, ~2 frames at 256×240) left chunks ~25 % larger and slower.
+        window = min(max((chunk_size - 1).bit_length(), 10), 27)
+        params = zstandard.ZstdCompressionParameters.from_level(level, window_log=window)
+        self._zstd = zstandard.ZstdCompressor(compression_params=params)
+
+    def separate(self, channel_id: int) -> None:
+        """Put the messages of `channel_id` in chunks of their own (with the other separated channels')."""
+        self._lanes.separated.add(channel_id)
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes | Payload, publish_time: int,
+                    sequence: int = 0) -> None:
+        """As Writer.add_message; `data` may be a Payload (written straight into the chunk)."""
+        stats = self._Writer__statistics
+        if stats.message_count == 0:
+            stats.message_start_time = stats.message_end_time = log_time
+        else:
+            stats.message_start_time = min(log_time, stats.message_start_time)
+            stats.message_end_time = max(log_time, stats.message_end_time)
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk = self._lanes.lane(channel_id)
+        chunk.add_message(channel_id, sequence, log_time, publish_time, data)
+        if chunk.count > self._chunk_size:
+            self._write_chunk(chunk)
+
+    def _Writer__finalize_chunk(self) -> None:  # noqa: N802 - overrides Writer's private method
+        """Write the chunks being built (the records' first: a killed run keeps its table)."""
+        self._write_chunk(self._lanes.records)
+        self._write_chunk(self._lanes.separate)
+
+    def _write_chunk(self, chunk: ChunkBuffer) -> None:
+        """Compress and write `chunk`, then its message indexes; remember its chunk index."""
+        if chunk.num_messages == 0:
+            return
+        self._Writer__statistics.chunk_count += 1
+        data = chunk.view()
+        compressed = self._zstd.compress(data)
+        record = Chunk(compression="zstd", data=compressed, message_start_time=chunk.message_start_time,
+                       message_end_time=chunk.message_end_time, uncompressed_crc=crc32(data),
+                       uncompressed_size=len(data))
+        builder, stream = self._Writer__record_builder, self._Writer__stream
+        self._Writer__flush()
+        chunk_start = stream.tell()
+        record.write(builder)
+        chunk_length = builder.count
+        self._Writer__flush()
+        index_start = stream.tell()
+        offsets, indexes = {}, []
+        for channel_id, records in chunk.message_indices.items():
+            offsets[channel_id] = index_start + sum(map(len, indexes))
+            indexes.append(message_index_record(channel_id, records))
+        builder.write(b"".join(indexes))
+        self._Writer__flush()
+        self._Writer__chunk_indices.append(ChunkIndex(
+            message_start_time=record.message_start_time, message_end_time=record.message_end_time,
+            chunk_start_offset=chunk_start, chunk_length=chunk_length, message_index_offsets=offsets,
+            message_index_length=sum(map(len, indexes)), compression=record.compression,
+            compressed_size=len(compressed), uncompressed_size=record.uncompressed_size))
+        chunk.reset()
