@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tracker.dp import Constraints, SearchArea, descendants, solve, window_min, window_min_dense
+from tracker.dp import (
+    Constraints,
+    SearchArea,
+    descendants,
+    solve,
+    solve_subtrees,
+    window_min,
+    window_min_dense,
+)
 from tracker.figure import (
     N_NODES,
     N_STICKS,
@@ -367,3 +375,57 @@ def test_descendants_are_the_best_completion(seed):
             assert np.array_equal(nodes, want)
             checked += 1
     assert checked >= 2
+
+
+def _legs_instance(seed: int, upper_from: str):
+    """Legs of 2–3 × 2–3 candidates below one hip; every other node one point: the solve's own figure
+    (feasible) or a node moved off it ("moved": lengths or angles may then be out of range)."""
+    potential, areas, nodes = small_instance(seed)
+    rng = np.random.default_rng(seed)
+    lengths = np.stack([0.75 * SMALL_LENGTHS, 1.3 * SMALL_LENGTHS], axis=1)
+    cons = Constraints(lengths, np.stack([SMALL_ALPHA - 25, SMALL_ALPHA + 25], axis=1), 1, 1.0, SMALL_LENGTHS)
+    fit = solve(potential, areas, cons).nodes
+    fixed = fit.copy() if np.isfinite(fit).all() else nodes.copy()
+    if upper_from == "moved":
+        fixed[int(rng.integers(0, 7))] += rng.uniform(-4, 4, 2)
+    out = [SearchArea(tuple(fixed[k]), 1.0, (1, 1)) for k in range(7)]
+    for k in range(7, N_NODES):
+        shape = (int(rng.integers(2, 4)), int(rng.integers(2, 4)))
+        out.append(SearchArea((nodes[k, 0] - 1.0, nodes[k, 1] - 1.0), float(rng.uniform(0.7, 1.3)), shape))
+    unary = [None] * 7 + [rng.uniform(0, 0.5, a.shape) for a in out[7:]]
+    return potential, out, cons, unary
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+@pytest.mark.parametrize("upper_from", ["fit", "moved"])
+def test_solve_subtrees_equals_solve_below_a_fixed_hip(seed, upper_from):
+    """The legs below a hip whose figure above is fixed: solve_subtrees gives solve's legs, tables and
+    descendants, and is infeasible exactly when solve is (fixed sticks out of range included)."""
+    potential, areas, cons, unary = _legs_instance(seed, upper_from)
+    costs = {9: lambda t: 0.01 * np.abs(t), 10: lambda t: 0.02 * t * t / 180.0}
+    for stick_costs in (None, costs):
+        full = solve(potential, areas, cons, unary=unary, stick_costs=stick_costs)
+        legs = solve_subtrees(potential, areas, cons, 6, unary=unary, stick_costs=stick_costs)
+        assert np.isfinite(full.energy) == np.isfinite(legs.energy)
+        for k in range(7, N_NODES):
+            assert np.array_equal(full.tables[k], legs.tables[k])
+        if not np.isfinite(full.energy):
+            continue
+        assert np.array_equal(full.index[7:], legs.index[7:])
+        assert np.array_equal(full.nodes, legs.nodes)
+        assert np.array_equal(full.stick_energy[6:], legs.stick_energy[6:])
+        assert legs.energy <= full.energy
+        for i in range(areas[7].size):
+            for j in range(areas[8].size):
+                assert np.array_equal(descendants(full, areas, {7: i, 8: j}),
+                                      descendants(legs, areas, {7: i, 8: j}))
+
+
+def test_solve_subtrees_needs_single_points_above():
+    potential, areas, cons, unary = _legs_instance(1, "fit")
+    wide = list(areas)
+    wide[3] = SearchArea(areas[3].origin, 1.0, (2, 1))
+    with pytest.raises(ValueError, match="single candidate"):
+        solve_subtrees(potential, wide, cons, 6)
+    with pytest.raises(ValueError, match="below root"):
+        solve_subtrees(potential, areas, cons, 6, unary=[np.zeros((1, 1))] + [None] * 10)

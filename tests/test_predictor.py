@@ -138,3 +138,21 @@ def test_reset_restores_initial_state() -> None:
 def test_unknown_kind_is_rejected() -> None:
     with pytest.raises(ValueError):
         make_predictor("kalman")
+
+
+def test_copy_evolves_as_a_deep_copy_and_apart_from_the_original() -> None:
+    import copy
+
+    alpha = gait_angles(120, seed=4)
+    pred = make_predictor("adaptive")
+    for a in alpha[:60]:
+        pred.update(a)
+    mine, deep = pred.copy(), copy.deepcopy(pred)
+    before = pred.predict()
+    for a in alpha[60:]:
+        mine.update(a[::-1])  # another history than the original's
+        deep.update(a[::-1])
+        np.testing.assert_array_equal(mine.predict(), deep.predict())
+    np.testing.assert_array_equal(mine.coefficients, deep.coefficients)
+    np.testing.assert_array_equal(pred.predict(), before)  # the original did not move
+    assert not np.array_equal(mine.predict(), before)

@@ -223,3 +223,40 @@ def test_leader_ties_within_table_rounding_keep_the_tracked_labelling():
     for g, leader in ((rtol, 0), (10 * rtol, 1), (-10 * rtol, 0), (0.0, 0)):
         t.held = [[SimpleNamespace(energy=v) for v in row] for row in (first, first * (1 - g))]
         assert t._leader() == leader
+
+
+def test_shared_tables_and_snapshots_track_as_separate_deep_copies(monkeypatch):
+    """The frame's stick tables shared by the hypotheses, and tracker snapshots that copy only what a
+    step changes in place, track exactly as per-tracker tables and full deep copies do, through the
+    direction trial and a crossing's fork."""
+    import copy
+
+    from tracker.tracking import FigureTracker, Tracker
+
+    scene = render_scene(SceneParams(n_frames=50))  # its thighs cross and part at frame 43
+    forks = []
+    swapped_copy = FigureTracker.swapped_copy
+
+    def counted(self):
+        forks.append(1)
+        return swapped_copy(self)
+
+    monkeypatch.setattr(FigureTracker, "swapped_copy", counted)
+    fast = list(Tracker(scene.background, scene.params.fps).run(scene.frames))
+    assert forks, "the scene should hold a crossing"
+    step = FigureTracker.step
+
+    def deep_snapshot(self):
+        memo = {id(self.front): self.front}
+        if self.last is not None:
+            memo[id(self.last.front)] = self.last.front
+        return copy.deepcopy(self, memo)
+
+    monkeypatch.setattr(FigureTracker, "snapshot", deep_snapshot)
+    monkeypatch.setattr(FigureTracker, "step", lambda self, frame, front=None, tables=None:
+                        step(self, frame, front))
+    plain = list(Tracker(scene.background, scene.params.fps).run(scene.frames))
+    assert [r.status for r in fast] == [r.status for r in plain]
+    for a, b in zip(fast, plain, strict=True):
+        assert np.array_equal(a.nodes, b.nodes, equal_nan=True) and a.direction == b.direction
+        assert a.energy == b.energy or (np.isnan(a.energy) and np.isnan(b.energy))

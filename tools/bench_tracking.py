@@ -84,8 +84,10 @@ def breakdown(scene) -> None:
         (HeadTracker, "locate", "head match"), (HeadTracker, "refresh", "head match"),
         (AnglePredictor, "update", "predictor"), (AnglePredictor, "predict", "predictor"),
         (tracking_module, "prior_costs", "prior costs"),
-        (tracking_module, "solve", None), (start_module, "solve", None),
+        (tracking_module, "solve", None), (tracking_module, "solve_subtrees", None),
+        (start_module, "solve", None),
         (FigureTracker, "swapped_copy", "crossing forks (copies)"),
+        (FigureTracker, "snapshot", "crossing forks (copies)"),
     ]
     with timed(spent, patches):
         w0, c0 = time.perf_counter(), time.process_time()
@@ -115,7 +117,15 @@ def main() -> None:
                                                         for n, v in k.items()}))
         return solve(potential, areas, cons, **k)
 
+    legs_solves = []  # solve_subtrees: the legs below a fitted hip
+    solve_subtrees = dp.solve_subtrees
+
+    def counting_subtrees(*a, **k):
+        legs_solves.append(1)
+        return solve_subtrees(*a, **k)
+
     tracking_module.solve = counting
+    tracking_module.solve_subtrees = counting_subtrees
     steps = []  # one per frame tracked by one hypothesis (the direction trial and crossing forks add some)
     track = FigureTracker._track
 
@@ -128,6 +138,7 @@ def main() -> None:
     results = list(Tracker(scene.background, scene.params.fps).run(scene.frames))
     total, total_cpu = time.perf_counter() - t0, time.process_time() - c0
     tracking_module.solve = solve
+    tracking_module.solve_subtrees = solve_subtrees
     FigureTracker._track = track
     front = FrontEnd(scene.background)
     t0 = time.perf_counter()
@@ -138,7 +149,7 @@ def main() -> None:
     print(f"{n} frames {scene.background.shape[1]}x{scene.background.shape[0]}, one core")
     print(f"whole tracking: {total / n * 1e3:6.1f} ms/frame {n / total:6.1f} fps "
           f"(CPU {total_cpu / n * 1e3:.1f} ms/frame; {len(steps) / n:.2f} tracker steps and "
-          f"{len(calls) / n:.1f} DP solves per frame)")
+          f"{(len(calls) + len(legs_solves)) / n:.1f} DP solves per frame)")
     print(f"   of which front end: {front_s / n * 1e3:6.1f} ms/frame")
     # The run's largest solve (the coarse whole-figure search): its areas, constraints and priors.
     a, k = max(calls, key=lambda c: sum(area.size for area in c[0][1]))

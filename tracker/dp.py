@@ -11,7 +11,8 @@ stick its angle is measured from, PARENT_STICK[k − 1] — the DP keeps
 
 So M_thigh, M_upper_arm (P1, P6) are summed into G_6(P1, P6) = T, M_trunk(P0, P1) into G_1, and the
 total at the head is min_{P1} G_1(P0, P1). Messages are computed leaves first (legs, arms, trunk, neck)
-and the figure is recovered by backtracking from the best head position.
+and the figure is recovered by backtracking from the best head position. solve_subtrees runs the same
+sums on the subtrees below one node when the rest of the figure is fixed (the legs below a fitted hip).
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from tracker import stick_energy as stick_energy_module
 from tracker.figure import N_NODES, N_STICKS, PARENT, PARENT_STICK, wrap_deg
 from tracker.stick_energy import pair_energy_table, stick_energy
 
-__all__ = ["Constraints", "DPResult", "SearchArea", "clear_caches", "descendants", "solve", "stick_energy"]
+__all__ = ["Constraints", "DPResult", "SearchArea", "clear_caches", "descendants", "solve", "solve_subtrees",
+           "stick_energy"]
 
 # Children before their host stick, legs then arms then trunk then neck (the paper's order).
 _ORDER = (10, 8, 9, 7, 5, 3, 4, 2, 6, 1)
@@ -195,8 +197,9 @@ def _wrap_difference(theta: np.ndarray, query: np.ndarray) -> np.ndarray:
     ):
         np.mod(a, 360.0, out=a)
     else:
-        turns = (a < 0.0).view(np.int8) - (a >= 360.0).view(np.int8)  # +1, 0 or −1
-        a += turns * 360.0
+        below, above = a < 0.0, a >= 360.0  # both taken before either is moved
+        np.add(a, 360.0, out=a, where=below)
+        np.subtract(a, 360.0, out=a, where=above)  # x + (−360.0) and x − 360.0 are the same float
     return np.subtract(180.0, a, out=a)
 
 
@@ -218,6 +221,15 @@ def _window_min_masked(
 _DENSE_TRIPLES = 6000
 
 
+@functools.lru_cache(maxsize=64)
+def _row_offsets(n_rows: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R, 1) per row of a flat (R, width) layout: its key offset r·_ROW_OFFSET, its first flat index and
+    its last (read-only; the DP asks for the same few shapes in every solve)."""
+    row_off = _read_only((np.arange(n_rows) * _ROW_OFFSET)[:, None])
+    base = _read_only((np.arange(n_rows) * width)[:, None])
+    return row_off, base, _read_only(base + (width - 1))
+
+
 _SORTED: OrderedDict = OrderedDict()  # id(read-only θ table) → (θ, order, keys), least recent first
 _SORTED_ENTRIES = 512
 
@@ -237,7 +249,7 @@ def _sorted_angles(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n_rows, m = theta.shape
     order = np.argsort(theta, axis=1)
     xs = np.take_along_axis(theta, order, axis=1)
-    row_off = (np.arange(n_rows) * _ROW_OFFSET)[:, None]
+    row_off = _row_offsets(n_rows, 2 * m)[0]
     keys = np.concatenate([xs + row_off, xs + (row_off + 360.0)], axis=1).ravel()
     flat = order + (np.arange(n_rows) * m)[:, None]
     gather = np.concatenate([flat, flat], axis=1).ravel()
@@ -267,15 +279,13 @@ def window_min(values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: flo
     n_rows, m = values.shape
     width = 2 * m
     gather, keys = _sorted_angles(theta)
-    row_off = (np.arange(n_rows) * _ROW_OFFSET)[:, None]
+    row_off, base, row_end = _row_offsets(n_rows, width)
     start = query + lo  # only guides the search: into (−180, 180], exactness comes from the risky check
     start = np.where(start > 180.0, start - 360.0, start)
     start = np.where(start <= -180.0, start + 360.0, start) + row_off
     end = start + (hi - lo)
-    base = (np.arange(n_rows) * width)[:, None]
     i0 = np.searchsorted(keys, start, side="left")  # flat indices
     i1 = np.minimum(np.searchsorted(keys, end, side="right") - 1, i0 + (m - 1))
-    row_end = base + (width - 1)
     # A child angle this close to a window end may be judged differently by the exact predicate.
     risky = (np.abs(keys[np.minimum(i0, row_end)] - start) < _TOL)
     risky |= np.abs(keys[np.maximum(i0 - 1, base)] - start) < _TOL
@@ -407,8 +417,14 @@ def _stick_tables(
         table = pair_energy_table(field, a.xs(), a.ys(), b.xs(), b.ys(), n, outside, h)
     else:
         table = np.array([[stick_energy(field, p, q, n, outside, h) for q in b.points()] for p in a.points()])
-    length, theta = _stick_geometry(a, b, direction)
-    energy = np.where((length >= lo) & (length <= hi), table, np.inf)
+    if a.size * b.size > _GEOMETRY_MAX_PAIRS:  # too big to keep (_geometry_key): the test per offset
+        length, theta, flat = _offset_geometry(a, b, direction)
+        ok = ((length >= lo) & (length <= hi))[flat]  # a bool per pair: less to gather than a length
+        theta = _read_only(theta[flat])
+    else:
+        length, theta = _stick_geometry(a, b, direction)
+        ok = (length >= lo) & (length <= hi)
+    energy = np.where(ok, table, np.inf)
     energy.setflags(write=False)
     return energy, theta
 
@@ -433,7 +449,15 @@ def _geometry_key(a: SearchArea, b: SearchArea, direction: int) -> tuple | None:
 
 
 def _pair_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.ndarray, np.ndarray]:
-    """(length, θ) tables of every pair, each computed once per distinct (Δx, Δy) and gathered.
+    """(length, θ) tables of every pair, each computed once per distinct (Δx, Δy) and gathered."""
+    length, theta, flat = _offset_geometry(a, b, direction)
+    return length[flat], theta[flat]
+
+
+def _offset_geometry(
+    a: SearchArea, b: SearchArea, direction: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(length, θ) per distinct offset (Δx, Δy), flat, and each pair's index into them, (|A(a)|, |A(b)|).
 
     Δx depends on the two columns only and Δy on the two rows, and on grids of one step most pairs share
     their offset: sqrt and arctan2 run on the distinct offsets (as contiguous arrays, like the full
@@ -455,7 +479,7 @@ def _pair_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.nda
     oy[...] = uy[:, None]
     length = np.sqrt(ox * ox + oy * oy).ravel()
     theta = np.degrees(np.arctan2(direction * ox, oy)).ravel()
-    return length[flat], theta[flat]
+    return length, theta, flat
 
 
 _PAIR_INDEX: OrderedDict = OrderedDict()  # (shapes, offset indices) → (|A(a)|, |A(b)|) indices, oldest first
@@ -515,27 +539,7 @@ def clear_caches() -> None:
     stick_energy_module.clear_lerp_cache()
 
 
-def solve(
-    potential: np.ndarray, areas: Sequence[SearchArea], constraints: Constraints, method: str = "fast",
-    unary: Sequence[np.ndarray | None] | None = None,
-    stick_potentials: dict[int, np.ndarray] | None = None,
-    stick_cache: dict | None = None,
-    stick_costs: dict[int, Callable[[np.ndarray], np.ndarray]] | None = None,
-) -> DPResult:
-    """The minimal-energy figure with all stick lengths and joint angles in range (exact DP).
-
-    method "fast": vectorised pair-energy tables and range-minimum angle windows; "pairwise": the
-    reference, one scalar stick_energy call per pair and dense angle windows. Both give the same figure.
-    unary: optional per-node costs over each area (shape area.shape), added to the total energy — the
-    tracker's prior that a node stays near its prediction; tree-structured, so the DP stays exact.
-    The reported stick_energy excludes them. stick_potentials: a field of its own for the stick ending at
-    node k (e.g. one that keeps a leg off the valley the other leg already explains).
-    stick_cache: a dict the caller keeps across solves on the same, unchanged fields; a stick whose two
-    areas, samples, length range and direction recur reuses its energy and angle tables from it (the same
-    arrays, so the result is identical).
-    stick_costs: per stick (by its far node k) a cost of its orientation θ (figure.orientation), added
-    to its energy table like unary (e.g. a shank lying flat); pairwise, so the DP stays exact.
-    """
+def _validate(potential: np.ndarray, areas: Sequence[SearchArea], method: str) -> np.ndarray:
     potential = np.asarray(potential)
     if potential.ndim != 2:
         raise ValueError("potential must be a 2D array")
@@ -543,13 +547,25 @@ def solve(
         raise ValueError(f"need {N_NODES} search areas, got {len(areas)}")
     if method not in ("fast", "pairwise"):
         raise ValueError(f"unknown method {method!r}")
+    return potential
+
+
+def _energy_tables(
+    potential: np.ndarray, areas: Sequence[SearchArea], constraints: Constraints, method: str,
+    sticks: Sequence[int], unary: Sequence[np.ndarray | None] | None,
+    stick_potentials: dict[int, np.ndarray] | None, stick_cache: dict | None,
+    stick_costs: dict[int, Callable[[np.ndarray], np.ndarray]] | None,
+) -> tuple[list, list, list]:
+    """(energy with the unary and stick costs, θ, image energy) tables of the given sticks (by far node
+    k; None for the others), a node's unary cost added to the stick ending at it (the head's to the
+    neck's rows)."""
     outside = float(potential.max())
     lengths = np.asarray(constraints.lengths, dtype=np.float64)
     nominal = [None] * N_STICKS if constraints.nominal is None else [float(h) for h in constraints.nominal]
     samples = constraints.samples()
     energy: list = [None] * N_NODES
     theta: list = [None] * N_NODES
-    for k in range(1, N_NODES):
+    for k in sticks:
         field = potential if stick_potentials is None else stick_potentials.get(k, potential)
         key = (id(field), areas[PARENT[k]], areas[k], samples[k - 1], outside, nominal[k - 1],
                float(lengths[k - 1, 0]), float(lengths[k - 1, 1]), constraints.direction, method)
@@ -577,9 +593,108 @@ def solve(
     for k, cost in (stick_costs or {}).items():
         energy = list(energy) if energy is image_energy else energy
         energy[k] = energy[k] + cost(theta[k])
+    return energy, theta, image_energy
+
+
+def solve(
+    potential: np.ndarray, areas: Sequence[SearchArea], constraints: Constraints, method: str = "fast",
+    unary: Sequence[np.ndarray | None] | None = None,
+    stick_potentials: dict[int, np.ndarray] | None = None,
+    stick_cache: dict | None = None,
+    stick_costs: dict[int, Callable[[np.ndarray], np.ndarray]] | None = None,
+) -> DPResult:
+    """The minimal-energy figure with all stick lengths and joint angles in range (exact DP).
+
+    method "fast": vectorised pair-energy tables and range-minimum angle windows; "pairwise": the
+    reference, one scalar stick_energy call per pair and dense angle windows. Both give the same figure.
+    unary: optional per-node costs over each area (shape area.shape), added to the total energy — the
+    tracker's prior that a node stays near its prediction; tree-structured, so the DP stays exact.
+    The reported stick_energy excludes them. stick_potentials: a field of its own for the stick ending at
+    node k (e.g. one that keeps a leg off the valley the other leg already explains).
+    stick_cache: a dict the caller keeps across solves on the same, unchanged fields; a stick whose two
+    areas, samples, length range and direction recur reuses its energy and angle tables from it (the same
+    arrays, so the result is identical).
+    stick_costs: per stick (by its far node k) a cost of its orientation θ (figure.orientation), added
+    to its energy table like unary (e.g. a shank lying flat); pairwise, so the DP stays exact.
+    """
+    potential = _validate(potential, areas, method)
+    energy, theta, image_energy = _energy_tables(potential, areas, constraints, method, range(1, N_NODES),
+                                                 unary, stick_potentials, stick_cache, stick_costs)
     wmin = window_min if method == "fast" else window_min_dense
     result = _run_dp(energy, theta, areas, constraints, wmin)
     if (unary is not None or stick_costs) and np.isfinite(result.energy):
         pos = result.index
         result.stick_energy = np.array([image_energy[k][pos[PARENT[k]], pos[k]] for k in range(1, N_NODES)])
     return result
+
+
+def _subtree(root: int) -> tuple[int, ...]:
+    """The nodes below root in the figure tree, in _ORDER (children before their hosts)."""
+    below = {root}
+    for k in range(1, N_NODES):  # PARENT[k] < k: parents are met first
+        if PARENT[k] in below:
+            below.add(k)
+    return tuple(k for k in _ORDER if k in below and k != root)
+
+
+def solve_subtrees(
+    potential: np.ndarray, areas: Sequence[SearchArea], constraints: Constraints, root: int,
+    method: str = "fast", unary: Sequence[np.ndarray | None] | None = None,
+    stick_potentials: dict[int, np.ndarray] | None = None,
+    stick_costs: dict[int, Callable[[np.ndarray], np.ndarray]] | None = None,
+) -> DPResult:
+    """:func:`solve` when every node but those below ``root`` has one candidate (the legs below a fitted
+    hip): only the sticks below root are tabled and minimised, the others merely checked against their
+    length and angle ranges. The nodes, index, tables and state below root are those solve gives (the
+    same sums in the same order), and so is whether the figure is feasible; energy and stick_energy
+    cover the sticks below root only (NaN elsewhere), with their unary and stick costs.
+    """
+    potential = _validate(potential, areas, method)
+    if not 1 <= root < N_NODES:
+        raise ValueError(f"root must be a node 1 … {N_NODES - 1}, got {root}")
+    below = _subtree(root)
+    fixed = [k for k in range(N_NODES) if k not in below]
+    if any(areas[k].size != 1 for k in fixed):
+        raise ValueError(f"every node outside the subtrees of node {root} needs a single candidate")
+    if unary is not None and any(unary[k] is not None for k in fixed):
+        raise ValueError("unary costs are only for the nodes below root")
+    if stick_costs and any(k not in below for k in stick_costs):
+        raise ValueError("stick costs are only for the sticks below root")
+    energy, theta, image_energy = _energy_tables(potential, areas, constraints, method, below, unary,
+                                                 stick_potentials, None, stick_costs)
+    bounds = np.asarray(constraints.angles, dtype=np.float64).tolist()
+    lengths = np.asarray(constraints.lengths, dtype=np.float64)
+    feasible = True
+    for k in fixed[1:]:  # the fixed sticks (fixed[0] is the head): in range where solve's would be finite
+        length, theta[k] = _stick_geometry(areas[PARENT[k]], areas[k], constraints.direction)
+        feasible &= bool(lengths[k - 1, 0] <= length[0, 0] <= lengths[k - 1, 1])
+    if not _is_free(*bounds[0]):
+        feasible &= bool(_angle_ok(theta[1], 0.0, *bounds[0])[0, 0])
+    for k in fixed[2:]:
+        lo, hi = bounds[k - 1]
+        feasible &= _is_free(lo, hi) or bool(_angle_ok(theta[k], theta[_HOST[k]], lo, hi)[0, 0])
+    wmin = window_min if method == "fast" else window_min_dense
+    g: list = [None] * N_NODES
+    msg: list = [None] * N_NODES
+    own: list = [None] * N_NODES
+    for k in below:
+        children, others = _HOSTED_SPLIT[k]
+        own[k] = _add_all(energy[k], [msg[c] for c in children])
+        g[k] = _add_all(own[k], [msg[c] for c in others])
+        msg[k] = _message(k, g[k], theta, bounds, wmin)
+    tops = [k for k in below if PARENT[k] == root]
+    total = _add_all(msg[tops[0]], [msg[k] for k in tops[1:]]).reshape(-1)[0] if feasible else math.inf
+    tables = [np.full(a.shape, np.nan) for a in areas]
+    for k in below:
+        tables[k] = own[k].min(axis=0).reshape(areas[k].shape)
+    pos = [0] * N_NODES
+    if not np.isfinite(total):
+        return DPResult(np.full((N_NODES, 2), np.nan), math.inf, np.full(N_STICKS, np.nan), tables,
+                        np.full(N_NODES, -1, dtype=np.int64))
+    for k in reversed(below):
+        pos[k] = _best_child(k, pos, g, theta, bounds)
+    sticks = np.full(N_STICKS, np.nan)
+    for k in below:
+        sticks[k - 1] = image_energy[k][pos[PARENT[k]], pos[k]]
+    return DPResult(_area_points(areas, pos), float(total), sticks, tables, np.array(pos, dtype=np.int64),
+                    (g, theta, bounds))

@@ -83,7 +83,9 @@ class HeadTracker:
         Returns the prediction with score −1 when the clipped window cannot hold the template, or when
         there is no template yet.
         """
-        img = _as_float(image)
+        img = np.asarray(image)  # only the window is converted to float32 (the same values)
+        if img.ndim != 2:
+            raise ValueError(f"expected a 2D grayscale image, got shape {img.shape}")
         pred = np.asarray(predicted_center, dtype=float)
         if self.template is None:
             return pred.copy(), -1.0
@@ -95,7 +97,7 @@ class HeadTracker:
         xb, yb = min(px + r + tw, img.shape[1]), min(py + r + th, img.shape[0])
         if xb - xa < tw or yb - ya < th:
             return pred.copy(), -1.0
-        res = cv2.matchTemplate(img[ya:yb, xa:xb], self.template, cv2.TM_CCOEFF_NORMED)
+        res = cv2.matchTemplate(_as_float(img[ya:yb, xa:xb]), self.template, cv2.TM_CCOEFF_NORMED)
         res = np.clip(np.nan_to_num(res, nan=-1.0, posinf=-1.0, neginf=-1.0), -1.0, 1.0)
         iy, ix = np.unravel_index(int(np.argmax(res)), res.shape)
         score = float(res[iy, ix])

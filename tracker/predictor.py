@@ -74,6 +74,14 @@ class AnglePredictor:
         self._mean = np.zeros(self.n_angles)
         self._count = 0
 
+    def copy(self) -> AnglePredictor:
+        """An independent copy (what copy.deepcopy gives, without its per-object bookkeeping): the
+        tracker keeps one before every update, for the other leg labelling at a crossing."""
+        other = object.__new__(type(self))
+        other.__dict__.update(self.__dict__)
+        other._coef, other._hist, other._mean = self._coef.copy(), self._hist.copy(), self._mean.copy()
+        return other
+
     @property
     def coefficients(self) -> np.ndarray:
         """Current coefficients a_k, shape (n_angles, order)."""

@@ -84,9 +84,10 @@ def _axis_weights(a: np.ndarray, b: np.ndarray, t: np.ndarray):
 
 
 def _lerp_matrix(offset: np.ndarray, frac: np.ndarray, size: int) -> np.ndarray:
-    """(S, size, K) weights: column k of sample s holds 1 − frac at offset[s, k] and frac at offset + 1."""
+    """(S, size, K) TABLE_DTYPE weights: column k of sample s holds 1 − frac at offset[s, k] and frac at
+    offset + 1 (each formed in float64 and rounded once, as a cast of the float64 matrix would)."""
     s, k = offset.shape
-    w = np.zeros(s * size * k)
+    w = np.zeros(s * size * k, dtype=TABLE_DTYPE)
     flat = ((np.arange(s)[:, None] * size + offset) * k + np.arange(k)).ravel()
     w[flat] = 1.0 - frac.ravel()
     w[flat + k] = frac.ravel()  # never one of the flat entries (one per sample and column): 0 + frac
@@ -121,7 +122,7 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarr
         lo, hi, rel, weights, size = hit
         return lo + shift, hi + shift, rel, weights, size
     start, offset, frac, size = _axis_weights(a, b, sample_fractions(n))
-    weights = _lerp_matrix(offset, frac, size).astype(TABLE_DTYPE)
+    weights = _lerp_matrix(offset, frac, size)
     lo, hi = int(start.min()), int(start.max())
     rel = (start - lo)[:, None] + np.arange(size)
     rel.setflags(write=False)

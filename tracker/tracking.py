@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import body, figure
-from .dp import Constraints, DPResult, SearchArea, descendants, solve
+from .dp import Constraints, DPResult, SearchArea, descendants, solve, solve_subtrees
 from .frontend import FrontEnd, FrontEndParams, FrontEndResult
 from .gait_plausibility import shank_orientation_costs, with_ankle_rise
 from .head import HeadTracker
@@ -149,11 +149,22 @@ def leg_gap(nodes: np.ndarray) -> float:
 
 def prior_costs(areas: list[SearchArea], predicted: np.ndarray, radii: np.ndarray, weight: float) -> list:
     """Per-node cost of each candidate: weight × (distance to the prediction / search radius)²."""
+    predicted = np.asarray(predicted, dtype=np.float64)
+    if len(areas) != len(predicted) or len(areas) != len(radii):
+        raise ValueError("one area, prediction and radius per node")
+    # The squared offsets along each axis of every area in one pass (the grids' columns, then rows).
+    cols = [a.shape[1] for a in areas]
+    rows = [a.shape[0] for a in areas]
+    dx = np.concatenate([a.xs() for a in areas]) - np.repeat(predicted[:, 0], cols)
+    dy = np.concatenate([a.ys() for a in areas]) - np.repeat(predicted[:, 1], rows)
+    dx *= dx
+    dy *= dy
     costs = []
-    for area, p, r in zip(areas, predicted, radii, strict=True):
-        dx, dy = area.xs() - p[0], area.ys() - p[1]
-        d2 = (dy * dy)[:, None] + (dx * dx)[None, :]  # = ((pts − p)²).sum(axis=1) on the grid, bit for bit
-        costs.append(weight * d2 / max(r, 1.0) ** 2)
+    cx = cy = 0
+    for c, r, radius in zip(cols, rows, radii, strict=True):
+        d2 = dy[cy:cy + r, None] + dx[None, cx:cx + c]  # = ((pts − p)²).sum(axis=1) on the grid, bit for bit
+        costs.append(weight * d2 / max(radius, 1.0) ** 2)
+        cx, cy = cx + c, cy + r
     return costs
 
 
@@ -283,9 +294,10 @@ class FigureTracker:
             scale *= self.params.poor_fit_widening
         return np.maximum(1.0, SEARCH_RADIUS * scale * self.height)
 
-    def _fit(self, potential: np.ndarray, predicted: np.ndarray,
-             alpha_hat: np.ndarray) -> tuple[DPResult, list[SearchArea], Constraints]:
-        """Coarse DP around the prediction, refined at 1 px around its answer."""
+    def _fit(self, potential: np.ndarray, predicted: np.ndarray, alpha_hat: np.ndarray,
+             tables: dict) -> tuple[DPResult, list[SearchArea], Constraints]:
+        """Coarse DP around the prediction, refined at 1 px around its answer (tables: the frame's stick
+        cache, see `step`)."""
         radii = self._radii()
         step = 2.0 if radii.max() > 6 else 1.0
         areas = [SearchArea.around(predicted[0], 1, 1.0)]
@@ -294,15 +306,15 @@ class FigureTracker:
         weight = self.params.prior_weight * float(self.lengths.mean())
         cons = self._constraints(alpha_hat)
         unary = self._plausible(prior_costs(areas, predicted, radii, weight), areas, predicted)
-        cache: dict = {}  # the retry below searches the same areas: same stick tables
-        fit = solve(potential, areas, cons, unary=unary, **self.guard, stick_cache=cache)
+        # the retry below searches the same areas: same stick tables
+        fit = solve(potential, areas, cons, unary=unary, **self.guard, stick_cache=tables)
         if not np.isfinite(fit.energy):  # the prediction was off: anatomy alone bounds the angles
             cons = self._constraints()
-            fit = solve(potential, areas, cons, unary=unary, **self.guard, stick_cache=cache)
+            fit = solve(potential, areas, cons, unary=unary, **self.guard, stick_cache=tables)
         if np.isfinite(fit.energy) and step > 1:
             fine = [SearchArea.around(n, int(step) - 1, 1.0) for n in fit.nodes]
             fine_unary = self._plausible(prior_costs(fine, predicted, radii, weight), fine, predicted)
-            refined = solve(potential, fine, cons, unary=fine_unary, **self.guard)
+            refined = solve(potential, fine, cons, unary=fine_unary, **self.guard, stick_cache=tables)
             if refined.energy <= fit.energy:
                 fit = DPResult(refined.nodes, refined.energy, refined.stick_energy, fit.tables, fit.index)
         return fit, areas, cons
@@ -340,27 +352,32 @@ class FigureTracker:
         for k in LEG_NODES["a"] + LEG_NODES["b"]:
             areas[k] = SearchArea.around(nodes[k], int(np.ceil(reach[k])), 1.0)
         weight = self.params.prior_weight * float(self.lengths.mean())
-        unary = self._plausible(prior_costs(areas, predicted, radii, weight), areas, predicted)
-        res = solve(potential, areas, cons, unary=[None] * 7 + unary[7:], **self.guard)
+        legs = [None] * 7 + prior_costs(areas[7:], predicted[7:], radii[7:], weight)  # fixed nodes: none
+        unary = self._plausible(legs, areas, predicted)
+        # only the legs below the fitted hip are searched (the rest is the fit, feasible and fixed)
+        res = solve_subtrees(potential, areas, cons, 6, unary=[None] * 7 + unary[7:], **self.guard)
         if not np.isfinite(res.energy):
             return nodes
         trunk = figure.orientation(nodes[6] - nodes[1], self.d)
-        cand, tab = {}, {}
+        cand, tab, keep = {}, {}, {}
         for s in "ab":
             knee = LEG_NODES[s][0]
             lo, hi = cons.angles[LEG_ANGLES[s][0]]
             pts = areas[knee].points()
             alpha = figure.wrap_deg(figure.orientation(pts - nodes[6], self.d) - trunk)
-            cand[s] = pts
-            tab[s] = np.where((alpha >= lo) & (alpha <= hi), res.tables[knee].ravel(), np.inf)
+            table = np.where((alpha >= lo) & (alpha <= hi), res.tables[knee].ravel(), np.inf)
+            keep[s] = np.flatnonzero(np.isfinite(table))  # the knees that can be chosen, in order
+            cand[s], tab[s] = pts[keep[s]], table[keep[s]]
+        if not (keep["a"].size and keep["b"].size):
+            return nodes
         gx = cand["a"][:, 0, None] - cand["b"][None, :, 0]  # squared knee gaps as dx² + dy², no 3D array
         gy = cand["a"][:, 1, None] - cand["b"][None, :, 1]
         gap2 = gx * gx + gy * gy
         share = self.params.exclusion_weight * float(self.lengths[6]) * np.exp(-gap2 / (2 * w * w))
         total = tab["a"][:, None] + tab["b"][None, :] + share
-        if not np.isfinite(total).any():
-            return nodes
+        # over the feasible pairs only: the first minimum is the one over all pairs (the rest are inf)
         ia, ib = np.unravel_index(int(np.argmin(total)), total.shape)
+        ia, ib = keep["a"][ia], keep["b"][ib]
         out = nodes.copy()
         out[7:] = descendants(res, areas, {7: int(ia), 8: int(ib)})[7:]  # each knee's best ankle
         return out
@@ -377,10 +394,13 @@ class FigureTracker:
             return None  # no velocity yet, or a poor fit: nothing is cut
         return PersonPrior(2 * last.nodes - before, PRIOR_RADII * self._radii(), self.height, self.d)
 
-    def step(self, frame: np.ndarray, front: FrontEndResult | None = None) -> FrameResult:
-        """Track one frame (front: its front end, if already computed)."""
+    def step(self, frame: np.ndarray, front: FrontEndResult | None = None,
+             tables: dict | None = None) -> FrameResult:
+        """Track one frame (front: its front end, if already computed). tables: a stick cache (dp.solve)
+        for this frame's front end, shared by the trackers that fit it (two walking directions or leg
+        labellings often search some sticks in the same places: the same tables, computed once)."""
         self.before_last = None if self.last is None else self.last.nodes
-        result = self._track(frame, front)
+        result = self._track(frame, front, {} if tables is None else tables)
         self.event = None
         if np.isfinite(result.nodes).all():
             apart = abs(float(result.clinical[0] - result.clinical[2]))
@@ -391,22 +411,30 @@ class FigureTracker:
                 self.crossing, self.event = False, "apart"
         return result
 
+    def snapshot(self) -> FigureTracker:
+        """A copy that tracks on independently of this one, as copy.deepcopy would, without copying
+        what a step only ever replaces (results, fields, the front end): the predictor, whose arrays a
+        step changes in place, and the head tracker, whose template it replaces, get their own."""
+        other = copy.copy(self)
+        other.predictor = self.predictor.copy()
+        other.heads = list(self.heads)
+        other.head = copy.copy(self.head)
+        return other
+
     def swapped_copy(self) -> FigureTracker:
         """This tracker with this frame's two fitted legs given to the other leg's history: the other
         answer to a crossing (the legs bounced off each other rather than passed)."""
-        memo = {id(self.front): self.front}
-        if self.last is not None:
-            memo[id(self.last.front)] = self.last.front
-        other = copy.deepcopy(self, memo)
+        other = self.snapshot()
         if self._before_update is not None:
             predictor, learn, valid = self._before_update
-            other.predictor = copy.deepcopy(predictor)
+            other.predictor = predictor.copy()
             other.predictor.update(learn[ANGLE_SWAP], valid[ANGLE_SWAP])
         if other.last is not None:
+            other.last = copy.copy(other.last)  # swap_result_legs replaces its fields: this one's own
             swap_result_legs(other.last)
         return other
 
-    def _track(self, frame: np.ndarray, front: FrontEndResult | None) -> FrameResult:
+    def _track(self, frame: np.ndarray, front: FrontEndResult | None, tables: dict) -> FrameResult:
         """Track one frame (before the leg-identity check)."""
         index, self.index = self.index, self.index + 1
         time_s = index / self.fps
@@ -434,7 +462,7 @@ class FigureTracker:
             else:
                 predicted, alpha_hat, head_score = self._predict(gray)
                 self._guard(front, potential)
-                fit, areas, cons = self._fit(potential, predicted, alpha_hat)
+                fit, areas, cons = self._fit(potential, predicted, alpha_hat, tables)
         if not np.isfinite(fit.energy):
             result = nan_result(index, time_s, front, self.d, "low_confidence")
             result.predicted, result.alpha_predicted, result.areas = predicted, alpha_hat, areas
@@ -442,12 +470,10 @@ class FigureTracker:
             self.last = result
             return result
         nodes = fit.nodes.copy()
-        alpha = figure.angles_from_nodes(nodes, self.d)
-        learn = alpha.copy()
         if predicted is not None:
             nodes = self._fit_legs(potential, nodes, predicted, cons)
-            alpha = figure.angles_from_nodes(nodes, self.d)
-            learn = alpha.copy()
+        alpha = figure.angles_from_nodes(nodes, self.d)
+        learn = alpha.copy()
         flags.update(hidden_arms(nodes, front))
         flags["other_foreground"] = front.others is not None and bool(front.others.any())  # ignored blobs
         valid = np.ones(figure.N_STICKS, bool)
@@ -455,9 +481,9 @@ class FigureTracker:
             if flags[f"arm_{s}_hidden"]:
                 valid[[j1, j2]] = False
         status = self._status(fit, head_score)
-        self._before_update = (copy.deepcopy(self.predictor), learn, valid & (status == "ok"))
+        self._before_update = (self.predictor.copy(), learn, valid & (status == "ok"))
         self.predictor.update(learn, valid & (status == "ok"))
-        self.heads.append(nodes[0].copy())
+        self.heads = [*self.heads[-1:], nodes[0].copy()]  # the last two give the head's velocity
         if np.isfinite(head_score):
             self.head.refresh(gray, nodes[0], head_score)
         result = FrameResult(
@@ -494,21 +520,23 @@ class Tracker:
         self.held: list[list[FrameResult]] = [[] for _ in dirs]
         self.trial = max(1, round(params.direction_trial_s * self.fps)) if len(dirs) > 1 else None
         self.settled = max(2, round(params.direction_settled_s * self.fps))
-        self.snaps: list[tuple] = []  # (tracker after the frame, frame, front end, thigh gap, result)
+        self.snaps: list[tuple] = []  # (tracker after the frame, frame, front end, thigh gap, result,
+        # stick tables)
         self.settle = -1  # frames left before a labelling is decided (−1: none open)
         self.fork_from = 0  # index of the first frame the two labellings differ on
 
     def step(self, frame: np.ndarray) -> list[FrameResult]:
         """Track one frame; returns the results that are final now."""
         front = self.front.process(frame, self._person_prior())
+        tables: dict = {}  # the frame's stick tables, shared by the hypotheses (FigureTracker.step)
         for h, held in zip(self.hyps, self.held, strict=True):
-            held.append(h.step(frame, front))
+            held.append(h.step(frame, front, tables))
         if self.trial is not None:
             return self._direction_trial()
         if len(self.hyps) == 2:
             self.settle -= 1
             return self._decide() if self.settle <= 0 else []
-        return self._watch_crossing(frame, front)
+        return self._watch_crossing(frame, front, tables)
 
     def _person_prior(self) -> PersonPrior | list[PersonPrior] | None:
         """Where the person should be, for the front end to keep it by identity: the leading hypothesis's
@@ -547,14 +575,14 @@ class Tracker:
         lead = np.sign(np.cumsum(energies[0, common] - energies[1, common])[n // 2:])
         return bool(lead[0] != 0 and np.all(lead == lead[0]))
 
-    def _watch_crossing(self, frame: np.ndarray, front: FrontEndResult) -> list[FrameResult]:
-        """Hold results while the thighs cross, keeping a snapshot of the tracker after each frame."""
+    def _watch_crossing(self, frame: np.ndarray, front: FrontEndResult, tables: dict) -> list[FrameResult]:
+        """Hold results while the thighs cross, keeping a snapshot of the tracker after each frame (and
+        the frame's stick tables, for a replay)."""
         h = self.hyps[0]
         result = self.held[0][-1]
         if h.crossing or h.event == "apart":
-            memo = {id(front): front, id(h.front): h.front}
             apart = abs(float(result.clinical[0] - result.clinical[2]))
-            self.snaps.append((copy.deepcopy(h, memo), frame, front, apart, result))
+            self.snaps.append((h.snapshot(), frame, front, apart, result, tables))
             max_len = round(self.params.max_fork_s * self.fps)
             if h.event == "apart" or len(self.snaps) >= max_len:
                 return self._fork()
@@ -572,7 +600,7 @@ class Tracker:
             return out
         m = int(np.argmin([s[3] for s in snaps]))
         other = snaps[m][0].swapped_copy()
-        replayed = [other.step(s[1], s[2]) for s in snaps[m + 1:]]
+        replayed = [other.step(s[1], s[2], s[5]) for s in snaps[m + 1:]]
         at = held_ids.index(id(snaps[m][4]))  # frame m's place among the held results
         out = self.held[0][:at]
         swapped_m = copy.copy(self.held[0][at])
