@@ -83,12 +83,15 @@ class ColourModel:
         """Probability per bin, blurred over neighbouring bins, with a floor of one count spread over all
         bins (an unseen colour is unlikely, not impossible)."""
         if self._density is None:
-            h = cv2.blur(self.counts.reshape(BINS[0], -1).astype(np.float32), (3, 1))
-            h = h.reshape(BINS)
-            h = np.stack([cv2.blur(h[i], (3, 3)) for i in range(BINS[0])])
-            h = h.ravel().astype(np.float64) + 1.0 / h.size
+            h = self.smoothed().astype(np.float64) + 1.0 / self.counts.size
             self._density = h / h.sum()
         return self._density
+
+    def smoothed(self) -> np.ndarray:
+        """The counts blurred over neighbouring bins (float32, flat): what density() normalises."""
+        h = cv2.blur(self.counts.reshape(BINS[0], -1).astype(np.float32), (3, 1))
+        h = h.reshape(BINS)
+        return np.stack([cv2.blur(h[i], (3, 3)) for i in range(BINS[0])]).ravel()
 
     def typical(self, mass: float = 0.9) -> float:
         """The density above which this much of the model's own pixels lie: colours below it are not

@@ -23,6 +23,8 @@ def swap_result_legs(result) -> None:
         result.alpha_predicted = result.alpha_predicted[ANGLE_SWAP]
     if result.areas is not None:
         result.areas = [result.areas[i] for i in NODE_SWAP]
+    if getattr(result, "radii", None) is not None:
+        result.radii = result.radii[NODE_SWAP]
     if result.tables is not None:
         result.tables = [result.tables[i] for i in NODE_SWAP]
     result.flags = {_swap_name(k): v for k, v in result.flags.items()}

@@ -135,6 +135,10 @@ class AnglePredictor:
             step = step / (self.delta + np.sum(xq * xq, axis=1))
         self._coef += np.where(valid, step, 0.0)[:, None] * xq
 
+    def permute(self, order: np.ndarray) -> None:
+        """Re-index the angles (angle i takes the state of angle order[i]), e.g. to exchange two legs."""
+        self._coef, self._hist, self._mean = self._coef[order], self._hist[order], self._mean[order]
+
     def predict(self) -> np.ndarray:
         """α̂ for the next frame (degrees, wrapped to (−180, 180]); the last value until ``ready``."""
         if self._count == 0:

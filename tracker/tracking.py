@@ -21,11 +21,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import body, figure
+from .appearance_cost import AppearanceCost, as_ycc
 from .dp import Constraints, DPResult, SearchArea, descendants, solve, solve_subtrees
 from .frontend import FrontEnd, FrontEndParams, FrontEndResult
 from .gait_plausibility import shank_orientation_costs, with_ankle_rise
 from .head import HeadTracker
-from .leg_identity import ANGLE_SWAP, swap_result_legs
+from .leg_continuity import continuity, exchange_frame, fork_frame
+from .leg_identity import ANGLE_SWAP, NODE_SWAP, swap_result_legs
 from .limb_support import shank_potentials
 from .person_identity import PersonPrior
 from .predictor import make_predictor
@@ -71,6 +73,7 @@ class TrackerParams:
     # legs kept to walking (limb_support, gait_plausibility): off by default, it flips a crossing on one
     # rendered scene (all nuisances, seed 0); on, the dog-walker clip's knees come off the dog (issue #6)
     leg_plausibility: bool = False
+    appearance_cost: bool = True  # shanks on the colours of what is at the feet cost more (appearance_cost)
 
     def __post_init__(self) -> None:
         if self.field not in ("gaussian", "squared"):
@@ -101,6 +104,8 @@ class FrameResult:
     head_score: float = float("nan")
     lengths: np.ndarray | None = None  # (10,) stick lengths held for this frame
     flags: dict[str, bool] = field(default_factory=dict)
+    radii: np.ndarray | None = None  # (11,) search radii of the prediction's prior (px)
+    prior_weight: float = 0.0  # its cost at one radius from the prediction
 
     @property
     def vector(self) -> np.ndarray:
@@ -180,6 +185,7 @@ class FigureTracker:
         self.init_nodes = None if init_nodes is None else np.asarray(init_nodes, dtype=float)
         self.fixed_direction = direction
         self.predictor = make_predictor(params.predictor)
+        self.appearance = AppearanceCost()  # colour models of this hypothesis, kept across restarts
         self.index = 0
         self._reset()
 
@@ -319,12 +325,17 @@ class FigureTracker:
                 fit = DPResult(refined.nodes, refined.energy, refined.stick_energy, fit.tables, fit.index)
         return fit, areas, cons
 
-    def _guard(self, front: FrontEndResult, potential: np.ndarray) -> None:
+    def _guard(self, front: FrontEndResult, potential: np.ndarray, ycc: np.ndarray | None = None,
+               predicted: np.ndarray | None = None) -> None:
         """This frame's leg-plausibility terms (TrackerParams.leg_plausibility; all None when off): the
-        silhouette for the ankle-rise cost, the shanks' limb-width field, the shank-orientation cost."""
+        silhouette for the ankle-rise cost, the shanks' limb-width field, the shank-orientation cost; and
+        the shanks' colour cost (appearance_cost; none until its models can tell the colours apart)."""
         on = self.params.leg_plausibility
         self.silhouette = front.silhouette if on else None
         shanks = shank_potentials(potential, front.distance, self.height) if on else None
+        if ycc is not None and predicted is not None:
+            shanks = self.appearance.stick_potentials(potential, shanks, ycc, front.silhouette, predicted,
+                                                      self.height)
         self.guard = {"stick_potentials": shanks,  # for dp.solve
                       "stick_costs": shank_orientation_costs(self.lengths) if on else None}
 
@@ -414,11 +425,13 @@ class FigureTracker:
     def snapshot(self) -> FigureTracker:
         """A copy that tracks on independently of this one, as copy.deepcopy would, without copying
         what a step only ever replaces (results, fields, the front end): the predictor, whose arrays a
-        step changes in place, and the head tracker, whose template it replaces, get their own."""
+        step changes in place, the head tracker, whose template it replaces, and the colour models,
+        which it updates, get their own."""
         other = copy.copy(self)
         other.predictor = self.predictor.copy()
         other.heads = list(self.heads)
         other.head = copy.copy(self.head)
+        other.appearance = copy.deepcopy(self.appearance)  # its colour models learn in place
         return other
 
     def swapped_copy(self) -> FigureTracker:
@@ -434,6 +447,18 @@ class FigureTracker:
             swap_result_legs(other.last)
         return other
 
+    def exchange_legs(self) -> None:
+        """Call leg a b and b a from now on (the results already given out are the caller's to relabel):
+        the predictor's states, the last figures."""
+        self.predictor.permute(ANGLE_SWAP)
+        if self.before_last is not None:
+            self.before_last = self.before_last[NODE_SWAP]
+        if self._before_update is not None:
+            predictor, learn, valid = self._before_update
+            predictor = predictor.copy()  # (snapshots may share the tuple's)
+            predictor.permute(ANGLE_SWAP)
+            self._before_update = (predictor, learn[ANGLE_SWAP], valid[ANGLE_SWAP])
+
     def _track(self, frame: np.ndarray, front: FrontEndResult | None, tables: dict) -> FrameResult:
         """Track one frame (before the leg-identity check)."""
         index, self.index = self.index, self.index + 1
@@ -447,7 +472,9 @@ class FigureTracker:
                 self._reset()
             self.last = nan_result(index, time_s, front, self.d)
             return self.last
-        gray = as_gray(frame if front.aligned is None else front.aligned)  # camera shake undone
+        steady = frame if front.aligned is None else front.aligned  # camera shake undone
+        gray = as_gray(steady)
+        ycc = as_ycc(steady) if self.params.appearance_cost else None
         potential = front.field(self.params.field)
         predicted = alpha_hat = None
         head_score = float("nan")
@@ -461,8 +488,16 @@ class FigureTracker:
                 fit, areas = self._start(front, gray)
             else:
                 predicted, alpha_hat, head_score = self._predict(gray)
-                self._guard(front, potential)
+                self._guard(front, potential, ycc, predicted)
                 fit, areas, cons = self._fit(potential, predicted, alpha_hat, tables)
+                inside = np.clip(alpha_hat, *body.ANGLE_RANGES.T)
+                if not np.isfinite(fit.energy) and not np.array_equal(inside, alpha_hat):
+                    # a prediction beyond anatomy (the LMS overshot) can leave no figure its areas allow:
+                    # search around the nearest figure anatomy allows instead
+                    alpha_hat = inside
+                    predicted = figure.nodes_from_angles(predicted[0], alpha_hat, self.lengths, self.d)
+                    self._guard(front, potential, ycc, predicted)
+                    fit, areas, cons = self._fit(potential, predicted, alpha_hat, tables)
         if not np.isfinite(fit.energy):
             result = nan_result(index, time_s, front, self.d, "low_confidence")
             result.predicted, result.alpha_predicted, result.areas = predicted, alpha_hat, areas
@@ -481,6 +516,8 @@ class FigureTracker:
             if flags[f"arm_{s}_hidden"]:
                 valid[[j1, j2]] = False
         status = self._status(fit, head_score)
+        if status == "ok" and ycc is not None:  # colours learnt from sure fits only
+            self.appearance.learn(ycc, nodes, self.height, self.d, front.silhouette, front.others)
         self._before_update = (self.predictor.copy(), learn, valid & (status == "ok"))
         self.predictor.update(learn, valid & (status == "ok"))
         self.heads = [*self.heads[-1:], nodes[0].copy()]  # the last two give the head's velocity
@@ -491,6 +528,9 @@ class FigureTracker:
             fit.stick_energy, self.d, predicted, alpha_hat, areas, fit.tables, head_score,
             self.lengths.copy(), flags,
         )
+        if predicted is not None:
+            result.radii = self._radii()
+            result.prior_weight = self.params.prior_weight * float(self.lengths.mean())
         self.last = result
         return result
 
@@ -524,6 +564,8 @@ class Tracker:
         # stick tables)
         self.settle = -1  # frames left before a labelling is decided (−1: none open)
         self.fork_from = 0  # index of the first frame the two labellings differ on
+        self.recent: list[FrameResult] = []  # the last results of the tracked hypothesis, oldest first
+        self.fork_before: list[FrameResult] = []  # the two results before a crossing fork's frame
 
     def step(self, frame: np.ndarray) -> list[FrameResult]:
         """Track one frame; returns the results that are final now."""
@@ -531,6 +573,9 @@ class Tracker:
         tables: dict = {}  # the frame's stick tables, shared by the hypotheses (FigureTracker.step)
         for h, held in zip(self.hyps, self.held, strict=True):
             held.append(h.step(frame, front, tables))
+        if len(self.hyps) == 1:
+            keep = round(self.params.max_fork_s * self.fps) + 2  # a crossing's frames and two before
+            self.recent = [*self.recent[-keep:], self.held[0][-1]]
         if self.trial is not None:
             return self._direction_trial()
         if len(self.hyps) == 2:
@@ -558,9 +603,23 @@ class Tracker:
                 energies.shape[1] < self.trial or fitted.min() == fitted.max()):
             return []
         self.fork_from = 0
+        self._steady_trial_labels()
         out = self._decide()
         self.trial = None
         return out
+
+    def _steady_trial_labels(self) -> None:
+        """No crossing is forked during the direction trial: if the leader's legs moved on more steadily
+        with its labels exchanged from some frame on (it took a crossing the wrong way), exchange them.
+        The fits stay as they are; only which leg is called a changes, in its results and its state."""
+        best = self._leader()
+        held = self.held[best]
+        j = exchange_frame(held)
+        if j is None:
+            return
+        for r in held[j:]:
+            swap_result_legs(r)  # the last one is the tracker's own `last`
+        self.hyps[best].exchange_legs()
 
     def _settled(self, energies: np.ndarray) -> bool:
         """The direction is clear before the full trial: over at least `settled` frames both fitted, the
@@ -598,16 +657,19 @@ class Tracker:
         if not snaps:
             out, self.held[0] = self.held[0], []
             return out
-        m = int(np.argmin([s[3] for s in snaps]))
+        m, gain = fork_frame([s[4] for s in snaps])
         other = snaps[m][0].swapped_copy()
         replayed = [other.step(s[1], s[2], s[5]) for s in snaps[m + 1:]]
         at = held_ids.index(id(snaps[m][4]))  # frame m's place among the held results
         out = self.held[0][:at]
         swapped_m = copy.copy(self.held[0][at])
         swap_result_legs(swapped_m)
+        swapped_m.energy -= gain  # the same sticks, nearer to (or farther from) the prediction
         self.held = [self.held[0][at:], [swapped_m, *replayed]]
         self.hyps.append(other)
-        self.fork_from = 1
+        before = [r for r in self.recent if r.index < swapped_m.index]
+        self.fork_before = before[-2:] if len(before) >= 2 else []
+        self.fork_from = 0
         self.settle = max(1, round(self.params.settle_s * self.fps))
         return out
 
@@ -619,6 +681,8 @@ class Tracker:
         common = np.isfinite(e).all(axis=0)
         fitted = np.isfinite(e).sum(axis=1)
         cost = e[:, common].sum(axis=1) if common.any() else np.zeros(len(e))
+        if self.fork_before:  # a crossing: also how steadily each labelling's legs move on
+            cost = cost + [continuity(self.fork_before + held[self.fork_from:]) for held in self.held]
         # Sums that agree within their stick tables' rounding (float32 products, stick_energy.pair_rtol;
         # energies ≥ 0, so it bounds the sums too) are a tie, e.g. a crossing's two labellings fitting
         # the same figure: the first (the labelling tracked so far) keeps the lead, as lexsort is stable.
@@ -632,6 +696,7 @@ class Tracker:
         best = self._leader()
         out = self.held[best]
         self.hyps, self.held, self.snaps = [self.hyps[best]], [[]], []
+        self.fork_before, self.recent = [], out[-2:]
         return out
 
     def finish(self) -> list[FrameResult]:

@@ -1,0 +1,208 @@
+"""The shanks' colour cost (appearance_cost): its per-pixel fraction f, the models' separability, the
+field the DP gets, what the models learn from a fit, and a rendered dog inside the silhouette."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from tracker import appearance_cost as ac
+from tracker.evaluation import evaluate, track_scene
+from tracker.frontend import FrontEndParams
+from tracker.leg_appearance import LegAppearance, bin_index
+from tracker.scene import SceneParams, render_scene
+from tracker.tracking import Tracker, TrackerParams
+
+H = 100.0  # the person's height (px) in the synthetic frames
+JEANS = (190, 140, 120)  # BGR
+DOG = (235, 235, 235)
+SHOE = (40, 40, 40)
+GREEN = (40, 200, 40)  # a colour neither model sees
+
+
+def ycc_of(bgr) -> np.ndarray:
+    return cv2.cvtColor(np.uint8([[bgr]]), cv2.COLOR_BGR2YCrCb)[0, 0]
+
+
+def pixels(bgr, n: int, seed: int) -> np.ndarray:
+    """n noisy YCrCb pixels of one BGR colour, as bins."""
+    rng = np.random.default_rng(seed)
+    bgr = np.clip(np.array(bgr, float) + rng.normal(0, 4, (n, 1, 3)), 0, 255).astype(np.uint8)
+    return bin_index(cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb)[:, 0])
+
+
+def models(person=JEANS, other=DOG) -> LegAppearance:
+    m = LegAppearance()
+    m.person.add(pixels(person, 400, 1))
+    m.other.add(pixels(other, 400, 2))
+    return m
+
+
+def brute_f(m: LegAppearance, b: int) -> float:
+    """f of one bin from its definition: the smoothed densities of the two models, the uniform floor."""
+    do = m.other.smoothed()[b] / m.other.counts.sum()
+    dp = m.person.smoothed()[b] / m.person.counts.sum()
+    return max(0.0, do - dp) / (do + dp + 1.0 / m.other.counts.size)
+
+
+def test_f_is_zero_on_the_persons_colour_near_one_on_the_others_and_zero_on_unseen_colours():
+    m = models()
+    f = ac.other_fraction(m)
+    for colour, lo, hi in ((JEANS, 0.0, 0.0), (DOG, 0.95, 1.0), (GREEN, 0.0, 0.0)):
+        b = int(bin_index(ycc_of(colour)[None])[0])
+        assert lo <= f[b] <= hi, (colour, f[b])
+        assert f[b] == pytest.approx(brute_f(m, b), abs=1e-12)
+    assert np.all((f >= 0) & (f <= 1))
+
+
+def test_separability_follows_how_far_apart_the_models_are():
+    same = models()
+    same.other.counts = same.person.counts.copy()
+    assert ac.separability(same) == 0.0  # one distribution: nothing to tell apart
+    assert ac.separability(models(JEANS, JEANS)) < 0.01  # two samples of one colour
+    assert ac.separability(models(JEANS, DOG)) >= 0.95
+    half = models()  # the other's pixels half the person's colour: only its other half is told apart
+    half.other.counts = half.other.counts + models(JEANS, JEANS).other.counts
+    assert ac.separability(half) == pytest.approx(0.5 * ac.separability(models()), abs=0.03)
+
+
+def synthetic() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(YCrCb frame, silhouette, dog mask, soles/shoes mask, nodes): a standing figure (hip (50, 50), knees
+    y 75, ankles y 96) in jeans with shoes, and a white dog behind the rear leg touching it."""
+    frame = np.full((110, 120, 3), 128, np.uint8)
+    legs = np.zeros((110, 120), np.uint8)
+    cv2.rectangle(legs, (44, 50), (56, 97), 255, -1)
+    shoes = np.zeros_like(legs)
+    cv2.rectangle(shoes, (44, 98), (64, 103), 255, -1)
+    dog = np.zeros_like(legs)
+    cv2.ellipse(dog, (30, 88), (16, 7), 0, 0, 360, 255, -1)
+    dog[(legs > 0) | (shoes > 0)] = 0
+    for mask, colour in ((legs, JEANS), (shoes, SHOE), (dog, DOG)):
+        frame[mask > 0] = colour
+    nodes = np.zeros((11, 2))
+    nodes[:7] = [[50, 5], [50, 17], [50, 30], [50, 30], [50, 45], [50, 45], [50, 50]]
+    nodes[7:] = [[47, 75], [53, 75], [47, 96], [53, 96]]
+    sil = (legs | shoes | dog) > 0
+    return cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb), sil, dog > 0, shoes > 0, nodes
+
+
+def trained_cost() -> ac.AppearanceCost:
+    cost = ac.AppearanceCost()
+    ycc, sil, _, _, nodes = synthetic()
+    for _ in range(5):
+        cost.learn(ycc, nodes, H, 1, sil, None)
+    return cost
+
+
+def test_the_leftover_is_the_dog_without_the_legs_shoes_or_soles():
+    _, sil, dog, shoes, nodes = synthetic()
+    rest = ac.leftover(nodes, H, 1, sil, None)
+    legs = sil & ~dog & ~shoes
+    assert not (rest & (legs | shoes)).any()
+    assert rest.sum() >= 0.5 * dog.sum()  # the dog less its edge, the soles' band and the rear shoe
+    assert rest.max(axis=1).nonzero()[0].max() < 104 - ac.SOLE * H  # nothing in the soles' band
+
+
+def test_the_models_learn_the_legs_and_the_dog_and_a_missed_leg_is_not_the_other():
+    cost = trained_cost()
+    assert cost.ready(H) and cost.strength(H) >= 0.95
+    jeans = int(bin_index(ycc_of(JEANS)[None])[0])
+    before = cost.models.other.counts[jeans]
+    ycc, sil, _, _, nodes = synthetic()
+    missed = nodes.copy()
+    missed[[8, 10], 0] += 25  # the fit put leg b 25 px in front: the real leg b lies in the leftover
+    for _ in range(10):
+        cost.learn(ycc, missed, H, 1, sil, None)
+    assert cost.models.other.counts[jeans] <= before  # jeans are the person's: never learnt as the other
+    assert ac.other_fraction(cost.models)[jeans] == 0.0
+
+
+def test_no_cost_before_the_models_are_ready_nor_on_gray_frames():
+    ycc, sil, dog, _, nodes = synthetic()
+    potential = np.random.default_rng(0).random(sil.shape).astype(np.float32)
+    fresh = ac.AppearanceCost()
+    assert fresh.stick_potentials(potential, None, ycc, sil, nodes, H) is None
+    person_only = ac.AppearanceCost()
+    for _ in range(5):  # no dog: nothing left over to learn as the other
+        person_only.learn(ycc, nodes, H, 1, sil & ~dog, None)
+    assert person_only.models.other.total == 0 and not person_only.ready(H)
+    base = {9: potential}
+    assert person_only.stick_potentials(potential, base, ycc, sil, nodes, H) is base
+    assert trained_cost().stick_potentials(potential, base, None, sil, nodes, H) is base
+
+
+def test_the_shanks_field_is_the_potential_plus_lambda_f_on_the_silhouette_below_mid_thigh():
+    """Brute force per pixel: P + s·P_max·f(colour) on silhouette pixels from the mid-thigh row down,
+    capped at P_max; P itself above that row, off the silhouette, and for every stick but the shanks."""
+    cost = trained_cost()
+    ycc, sil, _, _, nodes = synthetic()
+    potential = np.random.default_rng(1).random(sil.shape).astype(np.float32)
+    potential[0, 0] = 1.0
+    fields = cost.stick_potentials(potential, None, ycc, sil, nodes, H)
+    assert set(fields) == set(ac.COST_STICKS) == {9, 10} and fields[9] is fields[10]
+    s, top = ac.separability(cost.models), ac.mid_thigh_row(nodes)
+    assert top == 62.5
+    want = potential.astype(np.float64).copy()
+    for r, c in zip(*np.nonzero(sil), strict=True):
+        if r >= top:
+            b = int(bin_index(ycc[r, c][None])[0])
+            want[r, c] = min(1.0, want[r, c] + s * brute_f(cost.models, b))
+    np.testing.assert_allclose(fields[9], want, atol=1e-6)
+    _, _, dog, _, _ = synthetic()
+    jeans = sil & ~dog
+    assert np.array_equal(fields[9][jeans], potential[jeans])  # the legs' own colour costs nothing
+    raised = fields[9][dog] - potential[dog]
+    assert np.mean(raised >= 0.9 * np.minimum(s, 1.0 - potential[dog])) >= 0.9  # the dog nearly λ
+
+
+# ---------------------------------------------------------------- rendered scenes
+
+TARGET = 6.0  # degrees: issue #3's hip/knee MAE bound for a scene with nuisances (4° for a clean one)
+
+
+@pytest.fixture(scope="module")
+def scene_and_clean():
+    scene = render_scene(SceneParams(n_frames=45))
+    results = track_scene(scene)
+    return scene, evaluate(results, scene), results
+
+
+def test_a_clean_scene_is_tracked_bit_for_bit_as_without_the_cost(scene_and_clean):
+    """No other foreground: the other model never gets ready and every figure is the same."""
+    scene, _, on = scene_and_clean
+    off = track_scene(scene, TrackerParams(appearance_cost=False))
+    assert TrackerParams().appearance_cost
+    assert len(on) == len(off)
+    for a, b in zip(on, off, strict=True):
+        assert np.array_equal(a.nodes, b.nodes) and a.energy == b.energy
+
+
+def test_a_white_dog_inside_the_silhouette_keeps_the_shanks_with_the_cost(scene_and_clean):
+    """A white blob (0.32 × 0.12 body heights) at shank height always 0.12 heights behind the feet, merged
+    into the silhouette, with the colour cut off so that it stays there (as the dog-walker's dog, whose
+    pixels behind the jeans are mixtures the cut leaves): with the cost the scene meets the nuisance
+    target (every hip/knee MAE ≤ TARGET, no legs swap); without it the shanks go onto the dog and it
+    does not (MAE 10–17° and 14 swaps when written)."""
+    scene, clean, _ = scene_and_clean
+    h = scene.params.body_px
+    frames = []
+    for i, frame in enumerate(scene.frames):
+        frame = frame.copy()
+        m = np.zeros(frame.shape[:2], np.uint8)
+        cx = float(np.mean(scene.nodes[i, [9, 10], 0])) - 0.12 * h
+        cv2.ellipse(m, (int(cx), int(scene.params.ground_y - 0.09 * h)), (int(0.16 * h), int(0.06 * h)), 0, 0,
+                    360, 255, -1)
+        m[scene.masks[i]] = 0  # behind the person
+        frame[m > 0] = DOG
+        frames.append(frame)
+
+    def accuracy(on: bool):
+        params = TrackerParams(front=FrontEndParams(colour_cut=False), appearance_cost=on)
+        return evaluate(list(Tracker(scene.background, scene.params.fps, params, direction=1).run(frames)),
+                        scene)
+
+    with_cost, without = accuracy(True), accuracy(False)
+    assert with_cost.tracked == with_cost.frames and with_cost.swaps == 0
+    assert max(with_cost.mae.values()) <= TARGET, (with_cost.mae, clean.mae)
+    assert max(without.mae.values()) > TARGET or without.swaps > 0, without.mae  # the dog does pull

@@ -1,0 +1,79 @@
+"""The dog-walker clip tracked from several start frames, the shanks' colour cost (appearance_cost) on
+and off: one run of a 54-frame clip decides little (a different first figure can change every later
+fit), so each setting is scored over the starts 0 … N−1, against tests/data/dogwalker_truth.csv.
+
+Usage: OMP_NUM_THREADS=1 python tools/real_clip_starts.py [--clip DIR] [--starts N] [--leg-plausibility]
+Prints per start and setting: the walking direction found, frames ok, knee flexion mean |tracked −
+annotated| on the annotated frames, median knee and ankle errors (px); then the means over the starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from tracker.annotated_truth import LEG_SWAP, node_errors, read_truth
+from tracker.figure import angles_from_nodes, clinical_angles
+from tracker.sources import estimate_background, open_source
+from tracker.tracking import Tracker, TrackerParams
+
+ROOT = Path(__file__).resolve().parents[1]
+CLIP = ROOT.parent / "shared" / "data" / "weizmann_dogwalker"
+TRUTH = ROOT / "tests" / "data" / "dogwalker_truth.csv"
+FPS = 25.0
+
+
+def score(frames: list[np.ndarray], background: np.ndarray, truth: dict, start: int,
+          params: TrackerParams) -> tuple[int, float, float, float, float]:
+    """(direction, ok fraction, knee flexion MAE °, knee median px, ankle median px) of one run."""
+    results = list(Tracker(background, FPS, params).run(frames[start:]))
+    tracked = {r.index + start: r.nodes for r in results}
+    truth = {f: n for f, n in truth.items() if f >= start}
+    errors = node_errors(tracked, truth)
+    shown = [f for f in sorted(truth) if np.isfinite(tracked[f]).all()]
+    true = np.stack([truth[f] for f in shown])
+    true = true[:, LEG_SWAP] if errors.legs_swapped else true
+    knees = [clinical_angles(angles_from_nodes(n, 1))[:, [1, 3]]
+             for n in (np.stack([tracked[f] for f in shown]), true)]
+    direction = int(np.sign(sum(r.direction for r in results)))
+    ok = sum(r.status == "ok" for r in results) / len(results)
+    return (direction, ok, float(np.nanmean(np.abs(knees[0] - knees[1]))),
+            float(np.median(errors.group("knees"))), float(np.median(errors.group("ankles"))))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--clip", type=Path, default=CLIP)
+    ap.add_argument("--starts", type=int, default=8)
+    ap.add_argument("--leg-plausibility", action="store_true")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    if not args.clip.is_dir():
+        raise SystemExit(f"{args.clip} is missing: no clip to measure")
+    source = open_source(args.clip, FPS)
+    background = estimate_background(source)
+    frames = [f for _, f in source]
+    truth = read_truth(TRUTH)
+    print("start | colour cost | direction | ok | knee flexion MAE ° | knee median px | ankle median px")
+    means = {}
+    for on in (False, True):
+        params = TrackerParams(appearance_cost=on, leg_plausibility=args.leg_plausibility)
+        rows = []
+        for start in range(args.starts):
+            rows.append(score(frames, background, truth, start, params))
+            d, ok, knee, kpx, apx = rows[-1]
+            print(f"{start:5d} | {'on' if on else 'off':>11} | {d:+9d} | {ok:.2f} | {knee:18.1f} | "
+                  f"{kpx:14.1f} | {apx:15.1f}", flush=True)
+        means[on] = np.array(rows)
+    for on, r in means.items():
+        right = int((r[:, 0] == 1).sum())
+        print(f"colour cost {'on ' if on else 'off'}: walking direction right in {right} of {len(r)} "
+              f"starts; means: ok {r[:, 1].mean():.2f}, knee flexion MAE {r[:, 2].mean():.1f}°, "
+              f"knee {r[:, 3].mean():.1f} px, ankle {r[:, 4].mean():.1f} px")
+
+
+if __name__ == "__main__":
+    main()
