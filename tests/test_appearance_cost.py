@@ -6,6 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from test_leg_appearance import DOG, JEANS, H, paint  # the legs-and-dog frames, one painter
 
 from tracker import appearance_cost as ac
 from tracker.evaluation import evaluate, track_scene
@@ -14,10 +15,6 @@ from tracker.leg_appearance import LegAppearance, bin_index
 from tracker.scene import SceneParams, render_scene
 from tracker.tracking import Tracker, TrackerParams
 
-H = 100.0  # the person's height (px) in the synthetic frames
-JEANS = (190, 140, 120)  # BGR
-DOG = (235, 235, 235)
-SHOE = (40, 40, 40)
 GREEN = (40, 200, 40)  # a colour neither model sees
 
 
@@ -70,16 +67,7 @@ def test_separability_follows_how_far_apart_the_models_are():
 def synthetic() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(YCrCb frame, silhouette, dog mask, soles/shoes mask, nodes): a standing figure (hip (50, 50), knees
     y 75, ankles y 96) in jeans with shoes, and a white dog behind the rear leg touching it."""
-    frame = np.full((110, 120, 3), 128, np.uint8)
-    legs = np.zeros((110, 120), np.uint8)
-    cv2.rectangle(legs, (44, 50), (56, 97), 255, -1)
-    shoes = np.zeros_like(legs)
-    cv2.rectangle(shoes, (44, 98), (64, 103), 255, -1)
-    dog = np.zeros_like(legs)
-    cv2.ellipse(dog, (30, 88), (16, 7), 0, 0, 360, 255, -1)
-    dog[(legs > 0) | (shoes > 0)] = 0
-    for mask, colour in ((legs, JEANS), (shoes, SHOE), (dog, DOG)):
-        frame[mask > 0] = colour
+    frame, legs, shoes, dog = paint(120, 97, 64, ((30, 88), (16, 7)))
     nodes = np.zeros((11, 2))
     nodes[:7] = [[50, 5], [50, 17], [50, 30], [50, 30], [50, 45], [50, 45], [50, 50]]
     nodes[7:] = [[47, 75], [53, 75], [47, 96], [53, 96]]

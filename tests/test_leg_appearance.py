@@ -23,21 +23,30 @@ def prior() -> PersonPrior:
     return PersonPrior(nodes, np.full(11, 3.0), H, 1)
 
 
+def paint(width: int, leg_bottom: int, shoe_toe: int, dog: tuple | None
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(BGR frame, legs, shoes, dog masks as uint8) of a 110-row frame: legs in jeans from the hip row 50
+    down to leg_bottom (columns 44–56), shoes below them to column shoe_toe, and a white dog (ellipse
+    centre and half-axes, or None) behind the legs and shoes."""
+    frame = np.full((110, width, 3), 128, np.uint8)
+    legs = np.zeros((110, width), np.uint8)
+    cv2.rectangle(legs, (44, 50), (56, leg_bottom), 255, -1)
+    shoes = np.zeros_like(legs)
+    cv2.rectangle(shoes, (44, leg_bottom + 1), (shoe_toe, 103), 255, -1)
+    dogs = np.zeros_like(legs)
+    if dog is not None:
+        cv2.ellipse(dogs, dog[0], dog[1], 0, 0, 360, 255, -1)
+        dogs[(legs > 0) | (shoes > 0)] = 0
+    for mask, colour in ((legs, JEANS), (shoes, SHOE), (dogs, DOG)):
+        frame[mask > 0] = colour
+    return frame, legs, shoes, dogs
+
+
 def frame_with(dog_at: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(YCrCb frame, legs mask, shoes mask, dog mask): two legs and shoes; a dog whose body ends at column
     dog_at (it touches the rear leg when dog_at ≥ 44), None for no dog."""
     rng = np.random.default_rng(dog_at or 0)
-    frame = np.full((110, 100, 3), 128, np.uint8)
-    legs = np.zeros((110, 100), np.uint8)
-    cv2.rectangle(legs, (44, 50), (56, 98), 255, -1)
-    shoes = np.zeros_like(legs)
-    cv2.rectangle(shoes, (44, 99), (62, 103), 255, -1)
-    dog = np.zeros_like(legs)
-    if dog_at is not None:
-        cv2.ellipse(dog, (dog_at - 12, 92), (12, 8), 0, 0, 360, 255, -1)
-        dog[(legs > 0) | (shoes > 0)] = 0
-    for mask, colour in ((legs, JEANS), (shoes, SHOE), (dog, DOG)):
-        frame[mask > 0] = colour
+    frame, legs, shoes, dog = paint(100, 98, 62, None if dog_at is None else ((dog_at - 12, 92), (12, 8)))
     noisy = np.clip(frame + rng.normal(0, 4, frame.shape), 0, 255).astype(np.uint8)
     return cv2.cvtColor(noisy, cv2.COLOR_BGR2YCrCb), legs > 0, shoes > 0, dog > 0
 
