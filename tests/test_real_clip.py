@@ -84,6 +84,32 @@ def test_ankles_within_tolerance(dogwalker):
     assert np.median(errors.group("ankles")) <= tol, (np.median(errors.group("ankles")), tol)
 
 
+def leg_labels(results, truth: dict, apart: float) -> str:
+    """Per annotated frame whose two legs' knees and ankles are more than `apart` px apart in all: "1"
+    where the tracked leg a lies on the annotated leg 1, "2" where it lies on leg 2."""
+    out = ""
+    for f, n in sorted(truth.items()):
+        if np.linalg.norm(n[7] - n[8]) + np.linalg.norm(n[9] - n[10]) <= apart:
+            continue
+        fit = results[f].nodes
+        same = np.linalg.norm(fit[[7, 9]] - n[[7, 9]], axis=1).sum() + \
+            np.linalg.norm(fit[[8, 10]] - n[[8, 10]], axis=1).sum()
+        swap = np.linalg.norm(fit[[7, 9]] - n[[8, 10]], axis=1).sum() + \
+            np.linalg.norm(fit[[8, 10]] - n[[7, 9]], axis=1).sum()
+        out += "1" if same < swap else "2"
+    return out
+
+
+@pytest.mark.xfail(strict=True, reason="the legs swap at crossings next to the dog: leg a follows one "
+                   "physical leg on some stretches, the other on others")
+def test_each_leg_keeps_its_identity(dogwalker):
+    """Where the annotated legs are clearly apart (knee and ankle gaps over 0.3 body heights in all), leg
+    a lies on the same annotated leg in every frame."""
+    results, truth = dogwalker
+    labels = leg_labels(results, truth, 0.3 * clip_errors(dogwalker).height)
+    assert len(labels) >= 6 and len(set(labels)) == 1, labels
+
+
 @pytest.mark.xfail(strict=True, reason="wrists (median ~13 px) are put on the trunk")
 def test_wrists_within_tolerance(dogwalker):
     errors = clip_errors(dogwalker)
