@@ -162,8 +162,3 @@ class AppearanceCost:
         bins = bins[self.models.person.density()[bins] < self.models.person.typical()]
         if bins.size:
             self.models.other.add(bins)
-
-
-def as_ycc(frame: np.ndarray) -> np.ndarray | None:
-    """The frame in YCrCb (None for gray frames: no colour to tell anything apart)."""
-    return cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb) if frame.ndim == 3 else None

@@ -54,6 +54,7 @@ class FrontEndResult:
     # background (None when it did not move); every product above is in the background's coordinates.
     shift: np.ndarray = field(default_factory=lambda: np.zeros(2))
     aligned: np.ndarray | None = None
+    ycc: np.ndarray | None = None  # the frame (aligned, if it moved) in YCrCb; None for gray frames
 
     @property
     def has_person(self) -> bool:
@@ -125,4 +126,4 @@ class FrontEnd:
         sigma = pot.sigma_field(sk, dist)
         gauss = pot.potential_gaussian(sk, sigma, p.tolerance) if "gaussian" in p.fields else None
         squared = pot.potential_squared(sk) if "squared" in p.fields else None
-        return FrontEndResult(diff, t, sil, dist, sk, sigma, gauss, squared, others, shift, aligned)
+        return FrontEndResult(diff, t, sil, dist, sk, sigma, gauss, squared, others, shift, aligned, ycc)

@@ -69,7 +69,7 @@ def exchange_frame(results: list) -> int | None:
     base = steps(results)
     best, where = 0.0, None
     for j in range(2, len(results)):
-        mixed = results[j - 2:j] + [_exchanged(r) for r in results[j:j + 2]]
+        mixed = results[j - 2:j] + [_Swapped(r) for r in results[j:j + 2]]
         new = steps(mixed)  # the steps of j and (if any) j + 1
         old = base[j - 2:j]
         before, after = float(old[:new.size].sum()), float(new.sum())
@@ -87,7 +87,3 @@ class _Swapped:
         self.nodes = result.nodes[NODE_SWAP]
         self.radii = None if result.radii is None else result.radii[NODE_SWAP]
         self.prior_weight = result.prior_weight
-
-
-def _exchanged(result) -> _Swapped:
-    return _Swapped(result)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import body, figure
-from .appearance_cost import AppearanceCost, as_ycc
+from .appearance_cost import AppearanceCost
 from .dp import Constraints, DPResult, SearchArea, descendants, solve, solve_subtrees
 from .frontend import FrontEnd, FrontEndParams, FrontEndResult
 from .gait_plausibility import shank_orientation_costs, with_ankle_rise
@@ -472,9 +472,8 @@ class FigureTracker:
                 self._reset()
             self.last = nan_result(index, time_s, front, self.d)
             return self.last
-        steady = frame if front.aligned is None else front.aligned  # camera shake undone
-        gray = as_gray(steady)
-        ycc = as_ycc(steady) if self.params.appearance_cost else None
+        gray = as_gray(frame if front.aligned is None else front.aligned)  # camera shake undone
+        ycc = front.ycc if self.params.appearance_cost else None  # (the front end's conversion)
         potential = front.field(self.params.field)
         predicted = alpha_hat = None
         head_score = float("nan")
@@ -490,8 +489,8 @@ class FigureTracker:
                 predicted, alpha_hat, head_score = self._predict(gray)
                 self._guard(front, potential, ycc, predicted)
                 fit, areas, cons = self._fit(potential, predicted, alpha_hat, tables)
-                inside = np.clip(alpha_hat, *body.ANGLE_RANGES.T)
-                if not np.isfinite(fit.energy) and not np.array_equal(inside, alpha_hat):
+                inside = None if np.isfinite(fit.energy) else np.clip(alpha_hat, *body.ANGLE_RANGES.T)
+                if inside is not None and not np.array_equal(inside, alpha_hat):
                     # a prediction beyond anatomy (the LMS overshot) can leave no figure its areas allow:
                     # search around the nearest figure anatomy allows instead
                     alpha_hat = inside
