@@ -366,7 +366,7 @@ class FigureTracker:
         legs = [None] * 7 + prior_costs(areas[7:], predicted[7:], radii[7:], weight)  # fixed nodes: none
         unary = self._plausible(legs, areas, predicted)
         # only the legs below the fitted hip are searched (the rest is the fit, feasible and fixed)
-        res = solve_subtrees(potential, areas, cons, 6, unary=[None] * 7 + unary[7:], **self.guard)
+        res = solve_subtrees(potential, areas, cons, 6, unary=unary, **self.guard)
         if not np.isfinite(res.energy):
             return nodes
         trunk = figure.orientation(nodes[6] - nodes[1], self.d)
