@@ -1,10 +1,11 @@
 """Whole tracking speed (front end + head + DP + predictor) per frame at 256×240, on one core.
 
-Usage: python tools/bench_tracking.py [--frames N] [--breakdown]
+Usage: python tools/bench_tracking.py [--frames N] [--breakdown] [--repeat N]
 Prints frames per second of the tracker on the bundled rendered scene, the front end's share, and
 the speed ratio of the production DP to the pairwise reference on the tracker's own search areas.
 --breakdown also prints where a second run's time goes (ms per frame, wall and CPU), per stage and
-per kind of DP solve.
+per kind of DP solve. --repeat N also prints the fastest of N more runs of the whole scene, caches
+warm (the first run builds the stick-geometry and bilinear-weight caches a long video reuses).
 """
 
 from __future__ import annotations
@@ -102,10 +103,20 @@ def breakdown(scene) -> None:
     print(f"  {'total':28s} {wall / n * 1e3:6.2f} / {cpu / n * 1e3:6.2f} ms")
 
 
+def cpu_time(work) -> float:
+    """CPU seconds of one call of work()."""
+    c0 = time.process_time()
+    work()
+    return time.process_time() - c0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=90)
     ap.add_argument("--breakdown", action="store_true", help="also time every stage of a second run")
+    ap.add_argument("--repeat", type=int, default=0,
+                    help="also track the scene this many more times and print the fastest (warm caches: "
+                         "a long video's steady state; the first run builds every cache)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     scene = render_scene(SceneParams(n_frames=args.frames))
@@ -151,6 +162,10 @@ def main() -> None:
           f"(CPU {total_cpu / n * 1e3:.1f} ms/frame; {len(steps) / n:.2f} tracker steps and "
           f"{(len(calls) + len(legs_solves)) / n:.1f} DP solves per frame)")
     print(f"   of which front end: {front_s / n * 1e3:6.1f} ms/frame")
+    if args.repeat > 0:
+        best = min(cpu_time(lambda: list(Tracker(scene.background, scene.params.fps).run(scene.frames)))
+                   for _ in range(args.repeat))
+        print(f"fastest of {args.repeat} more runs: {best / n * 1e3:6.1f} ms/frame CPU {n / best:6.1f} fps")
     # The run's largest solve (the coarse whole-figure search): its areas, constraints and priors.
     a, k = max(calls, key=lambda c: sum(area.size for area in c[0][1]))
     k.pop("stick_cache", None)  # the run's tables: timing the solve, not a cache hit
