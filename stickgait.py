@@ -463,9 +463,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="angle predictor: the paper's adaptive LMS (default), fixed a=(2,-1), or none")
     p.add_argument("--direction", choices=("auto", "right", "left"), default="auto",
                    help="walking direction (default: found from the motion)")
-    p.add_argument("--leg-plausibility", action="store_true",
-                   help="extra costs for shanks along thick foreground, flat or rising ankles (keeps legs "
-                        "off a dog at the feet; off by default: it can hurt noisy, holed silhouettes)")
+    p.add_argument("--leg-plausibility", action=argparse.BooleanOptionalAction, default=True,
+                   help="costs for shanks along thick foreground, flat shanks or ankles risen beyond "
+                        "walking's reach: keeps legs off a dog at the feet (default: on)")
     for f, what in (("rrd", "the Rerun recording"), ("mcap", "the MCAP archive"), ("csv", "the poses table")):
         p.add_argument(f"--no-{f}", action="store_true", help=f"do not write {what}")
     p.add_argument("--serve", action="store_true", help="also stream live to a web viewer on 127.0.0.1")

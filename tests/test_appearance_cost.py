@@ -171,7 +171,9 @@ def test_a_white_dog_inside_the_silhouette_keeps_the_shanks_with_the_cost(scene_
     into the silhouette, with the colour cut off so that it stays there (as the dog-walker's dog, whose
     pixels behind the jeans are mixtures the cut leaves): with the cost the scene meets the nuisance
     target (every hip/knee MAE ≤ TARGET, no legs swap); without it the shanks go onto the dog and it
-    does not (MAE 10–17° and 14 swaps when written)."""
+    does not (MAE 10–17° and 14 swaps when written). The colour cost alone is tested: the legs'
+    plausibility terms are off (with them on, the default, this scene measured 6.2° and 2 swaps with the
+    cost, 17 swaps without: the dog behind the shank makes the true shank's foreground look thick)."""
     scene, clean, _ = scene_and_clean
     h = scene.params.body_px
     frames = []
@@ -186,7 +188,8 @@ def test_a_white_dog_inside_the_silhouette_keeps_the_shanks_with_the_cost(scene_
         frames.append(frame)
 
     def accuracy(on: bool):
-        params = TrackerParams(front=FrontEndParams(colour_cut=False), appearance_cost=on)
+        params = TrackerParams(front=FrontEndParams(colour_cut=False), appearance_cost=on,
+                               leg_plausibility=False)
         return evaluate(list(Tracker(scene.background, scene.params.fps, params, direction=1).run(frames)),
                         scene)
 

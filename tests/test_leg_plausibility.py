@@ -118,7 +118,7 @@ def test_dog_at_the_feet_keeps_knees_near_clean():
     ref = evaluate(track_scene(clean, params), clean)
     dog = with_dog(clean)
     on = evaluate(track_scene(dog, params), dog)
-    off = evaluate(track_scene(dog), dog)
+    off = evaluate(track_scene(dog, TrackerParams(leg_plausibility=False)), dog)
     for k in ("knee_flex_a", "knee_flex_b"):
         assert on.mae[k] <= ref.mae[k] + 6.0, (k, on.mae[k], ref.mae[k])
         assert on.mae[k] < off.mae[k], (k, on.mae[k], off.mae[k])

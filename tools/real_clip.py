@@ -4,7 +4,7 @@ cadence), and end-to-end speed of `stickgait track` (both recorders on, one core
 rendered 720×1280 portrait video, which is tracked at its working resolution.
 
 Usage: OMP_NUM_THREADS=1 python tools/real_clip.py [--clip DIR] [--frames N] [--skip-speed]
-       [--leg-plausibility]
+       [--no-leg-plausibility]
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ CLIP = ROOT.parent / "shared" / "data" / "weizmann_dogwalker"
 TRUTH = ROOT / "tests" / "data" / "dogwalker_truth.csv"
 
 
-EXTRA: tuple[str, ...] = ()  # more `stickgait track` options (--leg-plausibility)
+EXTRA: tuple[str, ...] = ()  # more `stickgait track` options (--no-leg-plausibility)
 
 
 def track(input_path: Path, out: Path, *extra: str) -> tuple[float, Path]:
@@ -134,11 +134,11 @@ def main() -> None:
     ap.add_argument("--clip", type=Path, default=CLIP)
     ap.add_argument("--frames", type=int, default=60, help="frames of the rendered portrait video")
     ap.add_argument("--skip-speed", action="store_true", help="only the clip's accuracy")
-    ap.add_argument("--leg-plausibility", action="store_true",
-                    help="track with `stickgait track --leg-plausibility`: shanks kept off a dog at the feet")
+    ap.add_argument("--no-leg-plausibility", action="store_true",
+                    help="track with `stickgait track --no-leg-plausibility` (shanks no longer kept to walking)")
     args = ap.parse_args()
     global EXTRA
-    EXTRA = ("--leg-plausibility",) if args.leg_plausibility else ()
+    EXTRA = ("--no-leg-plausibility",) if args.no_leg_plausibility else ()
     with tempfile.TemporaryDirectory() as tmp:
         if args.clip.is_dir():
             accuracy(args.clip, Path(tmp) / "clip")

@@ -2,7 +2,7 @@
 and off: one run of a 54-frame clip decides little (a different first figure can change every later
 fit), so each setting is scored over the starts 0 … N−1, against tests/data/dogwalker_truth.csv.
 
-Usage: OMP_NUM_THREADS=1 python tools/real_clip_starts.py [--clip DIR] [--starts N] [--leg-plausibility]
+Usage: OMP_NUM_THREADS=1 python tools/real_clip_starts.py [--clip DIR] [--starts N] [--no-leg-plausibility]
 Prints per start and setting: the walking direction found, frames ok, knee flexion mean |tracked −
 annotated| on the annotated frames, median knee and ankle errors (px); then the means over the starts.
 """
@@ -48,7 +48,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--clip", type=Path, default=CLIP)
     ap.add_argument("--starts", type=int, default=8)
-    ap.add_argument("--leg-plausibility", action="store_true")
+    ap.add_argument("--no-leg-plausibility", action="store_true")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     if not args.clip.is_dir():
@@ -60,7 +60,7 @@ def main() -> None:
     print("start | colour cost | direction | ok | knee flexion MAE ° | knee median px | ankle median px")
     means = {}
     for on in (False, True):
-        params = TrackerParams(appearance_cost=on, leg_plausibility=args.leg_plausibility)
+        params = TrackerParams(appearance_cost=on, leg_plausibility=not args.no_leg_plausibility)
         rows = []
         for start in range(args.starts):
             rows.append(score(frames, background, truth, start, params))

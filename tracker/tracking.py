@@ -70,9 +70,10 @@ class TrackerParams:
     low_energy: float = 0.3  # mean potential along the sticks above which a fit is low_confidence
     low_head_score: float = 0.4
     min_height_fraction: float = 0.5  # a silhouette shorter than this × the person's height is not the person
-    # legs kept to walking (limb_support, gait_plausibility): off by default, it flips a crossing on one
-    # rendered scene (all nuisances, seed 0); on, the dog-walker clip's knees come off the dog (issue #6)
-    leg_plausibility: bool = False
+    # legs kept to walking (limb_support, gait_plausibility): shanks off foreground thicker than a leg,
+    # no flat shank, no ankle above walking's rise. Measured with tools/accuracy.py (seeds 0–4) and
+    # tools/real_clip_starts.py: better on both (rendered rows, swaps, MAE; the clip's knees off the dog)
+    leg_plausibility: bool = True
     appearance_cost: bool = True  # shanks on the colours of what is at the feet cost more (appearance_cost)
 
     def __post_init__(self) -> None:
