@@ -34,6 +34,7 @@ from .predictor import make_predictor
 from .silhouette import as_gray
 from .start import extent, fit_start
 from .stick_energy import pair_rtol
+from .walking_direction import direction_from_motion
 
 STATUSES = ("ok", "low_confidence", "lost")
 # Search radius of every node as a fraction of body height: the head is matched, the trunk moves
@@ -596,8 +597,10 @@ class Tracker:
         energies = np.array([[r.energy for r in held] for held in self.held], dtype=float)
         # a direction that stops fitting has lost: no endless trial
         fitted = np.isfinite(energies).sum(axis=1)
-        if self._settled(energies):  # the loser is no longer tracked; the trial runs on with the leader
-            best = self._leader()
+        moving = self._moving_direction()
+        if moving is not None or self._settled(energies):  # the loser is no longer tracked; the trial
+            # runs on with the one walking the way the person moves, else with the leader
+            best = [h.d for h in self.hyps].index(moving) if moving is not None else self._leader()
             self.hyps, self.held = [self.hyps[best]], [self.held[best]]
         if np.isfinite(energies).all(axis=0).sum() < self.trial and (
                 energies.shape[1] < self.trial or fitted.min() == fitted.max()):
@@ -607,6 +610,16 @@ class Tracker:
         out = self._decide()
         self.trial = None
         return out
+
+    def _moving_direction(self) -> int | None:
+        """While both directions are on trial: the direction the person's head has travelled, once
+        `settled` frames show it clearly (walking_direction), else None."""
+        if len(self.hyps) != 2 or len(self.held[0]) < self.settled:
+            return None
+        heads = [np.stack([r.nodes[0] for r in held]) for held in self.held]
+        i = int(np.argmax([np.isfinite(h).all(axis=1).sum() for h in heads]))  # the one that fitted most
+        moving = direction_from_motion(heads[i], self.hyps[i].height)
+        return moving if moving in [h.d for h in self.hyps] else None
 
     def _steady_trial_labels(self) -> None:
         """No crossing is forked during the direction trial: if the leader's legs moved on more steadily
