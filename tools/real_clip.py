@@ -135,7 +135,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=60, help="frames of the rendered portrait video")
     ap.add_argument("--skip-speed", action="store_true", help="only the clip's accuracy")
     ap.add_argument("--no-leg-plausibility", action="store_true",
-                    help="track with `stickgait track --no-leg-plausibility` (shanks no longer kept to walking)")
+                    help="track with `stickgait track --no-leg-plausibility` (shanks not kept to walking)")
     args = ap.parse_args()
     global EXTRA
     EXTRA = ("--no-leg-plausibility",) if args.no_leg_plausibility else ()
