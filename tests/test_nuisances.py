@@ -15,8 +15,8 @@ def test_nuisances_hip_and_knee_within_six_degrees(name):
     """Issue #3: hip and knee flexion MAE ≤ 6° and no leg swaps under JPEG, and overground with noise,
     illumination, shadow, holes, distractors and JPEG together. Before the start checked its legs for
     sharing one limb, both started with both legs on the trailing limb (hip a 8.0° and 10.3°, 10 swaps
-    each). (Not met yet: the leg-node median target of ≤ 3 px overground, about 5 px; and the treadmill
-    scene with all nuisances, where leg b folds for ten frames mid-run.)"""
+    each). (Not met yet: the leg-node median target of ≤ 3 px overground, about 5 px. The treadmill scene
+    with all nuisances: tests/test_lost_leg.py.)"""
     base = SceneParams(n_frames=60)
     if name == "jpeg":
         scene = render_scene(dataclasses.replace(base, jpeg=True))

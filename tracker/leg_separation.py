@@ -133,3 +133,36 @@ def explain_both_legs(potential: np.ndarray, fit: DPResult, knee_area: SearchAre
     if cons.direction * (res.nodes[8, 0] - res.nodes[7, 0]) > 0:  # leg b's knee leads: it is leg a
         res = solve(potential, [SearchArea.around(p, 0, 1.0) for p in res.nodes[NODE_SWAP]], cons)
     return res if np.isfinite(res.energy) else fit
+
+
+def refit_lost_leg(potential: np.ndarray, nodes: np.ndarray, lost: str, cons: Constraints,
+                   distance: np.ndarray, low_energy: float, height: float) -> np.ndarray | None:
+    """A tracked figure whose leg `lost` lies off the silhouette with its knee on the other leg's limb (the
+    prediction led it onto the other thigh, its shank folding across to its foot): that leg re-fitted
+    anywhere in reach of the hip, on the potential with the other leg's limb raised
+    (`refit_other_leg`), kept only when it is a confident fit (mean potential at most low_energy). The
+    nodes, or None when its knee is elsewhere or the silhouette shows no limb for it."""
+    nominal = np.asarray(cons.nominal, dtype=float)
+    held = "b" if lost == "a" else "a"
+    knee, ankle = LEGS[lost]
+    hip = nodes[6]
+    reach_knee = float(nominal[knee - 1]) * 1.1
+    reach_ankle = float(nominal[knee - 1] + nominal[ankle - 1]) * 1.1
+    step = max(1.0, round(0.025 * height))
+
+    def box(x0: float, x1: float, y0: float, y1: float) -> SearchArea:
+        cols, rows = int((x1 - x0) // step) + 1, int((y1 - y0) // step) + 1
+        return SearchArea((round(x0), round(y0)), step, (rows, cols))
+
+    knee_area = box(hip[0] - reach_knee, hip[0] + reach_knee, hip[1], hip[1] + reach_knee)
+    ankle_area = box(hip[0] - reach_ankle, hip[0] + reach_ankle, hip[1] + 0.3 * reach_ankle,
+                     hip[1] + reach_ankle)
+    band = leg_band(nodes, held, distance, HIP_CLEAR * float(nominal[6]))
+    x, y = np.clip(np.rint(nodes[knee]).astype(int), 0, np.array(band.shape[::-1]) - 1)
+    if not band[y, x]:  # a knee on its own limb: a poor fit there, which tracking follows
+        return None
+    fit = DPResult(nodes, 0.0, np.zeros(len(nodes) - 1), [], np.zeros(0))
+    res = refit_other_leg(potential, fit, held, knee_area, ankle_area, cons, band, int(step))
+    if res is None or mean_leg_potential(res, lost, nominal) > low_energy:
+        return None
+    return res.nodes

@@ -28,6 +28,7 @@ from .gait_plausibility import shank_orientation_costs, with_ankle_rise
 from .head import HeadTracker
 from .leg_continuity import continuity, exchange_frame, fork_frame
 from .leg_identity import ANGLE_SWAP, NODE_SWAP, swap_result_legs
+from .leg_separation import leg_mean_on, refit_lost_leg
 from .limb_support import shank_potentials
 from .person_identity import PersonPrior
 from .predictor import make_predictor
@@ -395,6 +396,23 @@ class FigureTracker:
         out[7:] = descendants(res, areas, {7: int(ia), 8: int(ib)})[7:]  # each knee's best ankle
         return out
 
+    def _recover_lost_leg(self, potential: np.ndarray, front: FrontEndResult,
+                          nodes: np.ndarray) -> np.ndarray:
+        """One leg lying off the silhouette while the other is fitted well (each leg's mean potential
+        against low_energy): the prediction, not the silhouette, put it there, so it is searched again
+        anywhere in reach of the hip, within anatomy alone (leg_separation.refit_lost_leg)."""
+        if self.params.field != "gaussian":
+            return nodes
+        cons = self._constraints()
+        outside = float(potential.max())
+        poor = [leg_mean_on(potential, nodes, s, cons, outside) > self.params.low_energy for s in "ab"]
+        if poor[0] == poor[1]:
+            return nodes
+        lost = "a" if poor[0] else "b"
+        out = refit_lost_leg(potential, nodes, lost, cons, front.distance, self.params.low_energy,
+                             self.height)
+        return nodes if out is None else out
+
     def person_prior(self) -> PersonPrior | None:
         """Where this person should be in the next frame, for the front end to keep it by identity: the
         last figure moved on at its nodes' last velocities, each node within its search radius. None
@@ -508,6 +526,7 @@ class FigureTracker:
         nodes = fit.nodes.copy()
         if predicted is not None:
             nodes = self._fit_legs(potential, nodes, predicted, cons)
+            nodes = self._recover_lost_leg(potential, front, nodes)
         alpha = figure.angles_from_nodes(nodes, self.d)
         learn = alpha.copy()
         flags.update(hidden_arms(nodes, front))
