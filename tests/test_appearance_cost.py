@@ -197,3 +197,199 @@ def test_a_white_dog_inside_the_silhouette_keeps_the_shanks_with_the_cost(scene_
     assert with_cost.tracked == with_cost.frames and with_cost.swaps == 0
     assert max(with_cost.mae.values()) <= TARGET, (with_cost.mae, clean.mae)
     assert max(without.mae.values()) > TARGET or without.swaps > 0, without.mae  # the dog does pull
+
+
+# ---------------------------------------------------------------- per-frame work against its old formulation
+
+def old_leftover(nodes, height, direction, silhouette, others):
+    """leftover as it was computed on the whole frame (before leftover_box)."""
+    from tracker.leg_appearance import window
+    from tracker.person_identity import FOOT_LENGTH, PersonPrior
+
+    mask = silhouette if others is None else silhouette | others
+    near = np.zeros(mask.shape, bool)
+    rows, cols = window([PersonPrior(nodes, np.zeros(len(nodes)), height, direction)], mask.shape,
+                        ac.mid_thigh_row(nodes))
+    near[rows, cols] = True
+    below = np.nonzero(mask[rows, cols].any(axis=1))[0]
+    if below.size:
+        near[max(rows.start, rows.start + int(below[-1]) - int(np.ceil(ac.SOLE * height))):] = False
+    legs = np.zeros(mask.shape, np.uint8)
+    width = max(1, int(np.ceil(2 * (ac.LIMB_HALF_WIDTH + ac.SLACK) * height)))
+    for u, v in ac.LEG_BONES:
+        cv2.line(legs, ac.pixel(nodes[u]), ac.pixel(nodes[v]), 1, width)
+    foot = np.array([direction * FOOT_LENGTH * height, 0.0])
+    for ankle in (9, 10):
+        heel, toe = nodes[ankle] - ac.HEEL * foot, nodes[ankle] + (1 - ac.HEEL) * foot
+        cv2.line(legs, ac.pixel(heel), ac.pixel(toe), 1,
+                 max(1, int(np.ceil(2 * (ac.FOOT_HALF_HEIGHT + ac.SLACK) * height))))
+    return cv2.erode((mask & near & (legs == 0)).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+
+
+def old_learn(models: LegAppearance, ycc, nodes, height, direction, silhouette, others) -> None:
+    """AppearanceCost.learn as it was: full-frame masks, the person's typical level from the full sort."""
+    from tracker.leg_appearance import MIN_PIXELS, thigh_cores
+    from tracker.person_identity import PersonPrior
+
+    if ycc is None or not np.isfinite(nodes).all():
+        return
+    core = silhouette & (thigh_cores(PersonPrior(nodes, np.zeros(len(nodes)), height, direction),
+                                     silhouette.shape) > 0)
+    if core.any():
+        models.person.add(bin_index(ycc[core]))
+    if models.person.total < MIN_PIXELS * height * height:
+        return
+    bins = bin_index(ycc[old_leftover(nodes, height, direction, silhouette, others)])
+    bins = bins[models.person.density()[bins] < models.person.typical()]
+    if bins.size:
+        models.other.add(bins)
+
+
+def old_stick_potentials(models: LegAppearance, was_ready: bool, potential, base, ycc, silhouette, predicted,
+                         height):
+    """stick_potentials as it was: the whole frame's cost field, f and s recomputed on every call."""
+    ready = was_ready or models.ready(height)
+    strength = ac.separability(models) if ready and ycc is not None else 0.0
+    if not strength > 0:
+        return base, ready
+    f = np.zeros(silhouette.shape, np.float32)
+    r0 = min(max(0, int(np.ceil(ac.mid_thigh_row(predicted)))), silhouette.shape[0])
+    rows, cols = np.nonzero(silhouette[r0:])
+    f[rows + r0, cols] = ac.other_fraction(models)[bin_index(ycc[rows + r0, cols])]
+    outside = float(potential.max())
+    out, made = dict(base or {}), {}
+    for k in ac.COST_STICKS:
+        src = out.get(k, potential)
+        if id(src) not in made:
+            made[id(src)] = np.minimum(outside, src + np.float32(strength * outside) * f).astype(np.float32)
+        out[k] = made[id(src)]
+    return out, ready
+
+
+def bits(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(a).tobytes()
+
+
+def test_bins_by_shifts_equal_bin_index():
+    rng = np.random.default_rng(0)
+    every = np.zeros((3 * 256, 3), np.uint8)  # every value of every channel, the others 0
+    for c in range(3):
+        every[c * 256:(c + 1) * 256, c] = np.arange(256)
+    for px in (every, rng.integers(0, 256, (100000, 3)).astype(np.uint8), np.zeros((0, 3), np.uint8)):
+        assert np.array_equal(ac.bins_of(px), bin_index(px))
+
+
+TIE = ((2 * 32 + 5) * 32 + 5, (2 * 32 + 20) * 32 + 20, (2 * 32 + 21) * 32 + 20)  # bins (Y, Cr, Cb) 2,5,5 …
+
+
+def test_typical_level_equals_the_models_full_sort(monkeypatch):
+    """Random decayed models, a third with a tie of equal densities and unequal counts (a bin of 2 alone
+    and two Cr neighbours of 1 blur to the same density), and models whose mass reaches 0.9 exactly at a
+    group's end, one of them such a tie (there the model's own sort decides): the level found among the
+    seen bins is the model's own."""
+    from tracker.leg_appearance import ColourModel
+
+    fallbacks = []
+    typical = ColourModel.typical
+
+    def counted(self, mass=0.9):
+        fallbacks.append(1)
+        return typical(self, mass)
+
+    monkeypatch.setattr(ColourModel, "typical", counted)
+    rng = np.random.default_rng(3)
+    models = []
+    for trial in range(300):
+        m = ColourModel()
+        for _ in range(int(rng.integers(1, 6))):
+            spread = int(rng.integers(1, 8192))
+            scale = int(rng.integers(1, 8192 // spread + 1))
+            m.add(rng.integers(0, spread, int(rng.integers(1, 60))) * scale)
+        if trial % 3 == 0:
+            counts = m.counts.copy()
+            counts[[TIE[0], TIE[1], TIE[2]]] += [2.0, 1.0, 1.0]
+            m.counts = counts
+        models.append(m)
+    for counts in ({1000: 9.0, 5000: 1.0},  # 0.9 exactly at the end of the first group
+                   {TIE[0]: 4.5, TIE[1]: 2.25, TIE[2]: 2.25, 7000: 1.0}):  # … at the end of a tie
+        m = ColourModel()
+        m.counts = np.zeros(m.counts.size)
+        for b, c in counts.items():
+            m.counts[b] = c
+        models.append(m)
+    decided = 0
+    for m in models:
+        want = typical(m, 0.9)
+        m._typical = None
+        before = len(fallbacks)
+        assert ac.typical_level(m) == want
+        decided += len(fallbacks) == before
+    assert decided >= 300 and len(fallbacks) == len(models) - decided >= 2
+
+
+def dog_frames(n: int = 24):
+    """(scene, YCrCb frames, silhouettes, others) of a rendered walk with a white blob at the feet merged
+    into the silhouette (as test_a_white_dog…), through the front end without the colour cut."""
+    from tracker.frontend import FrontEnd
+
+    scene = render_scene(SceneParams(n_frames=n, distractors=True))
+    h = scene.params.body_px
+    front = FrontEnd(scene.background, FrontEndParams(colour_cut=False))
+    out = []
+    for i, frame in enumerate(scene.frames):
+        frame = frame.copy()
+        m = np.zeros(frame.shape[:2], np.uint8)
+        cx = float(np.mean(scene.nodes[i, [9, 10], 0])) - 0.12 * h
+        cv2.ellipse(m, (int(cx), int(scene.params.ground_y - 0.09 * h)), (int(0.16 * h), int(0.06 * h)), 0, 0,
+                    360, 255, -1)
+        m[scene.masks[i]] = 0
+        frame[m > 0] = DOG
+        r = front.process(frame)
+        out.append((r.ycc, r.silhouette, r.others))
+    return scene, out
+
+
+def test_learning_and_the_shanks_fields_equal_their_old_formulation_bit_for_bit():
+    """Frame by frame on a rendered walk with a dog at the feet (the true figure as the fit, some frames a
+    misfitted one, some near the frame's edges): the same colour counts after every frame, and the same
+    shank fields, with and without base fields (one holding −0 and values above P_outside)."""
+    scene, frames = dog_frames()
+    h = scene.params.body_px
+    new, old = ac.AppearanceCost(), LegAppearance()
+    was_ready, rng = False, np.random.default_rng(5)
+    potential = rng.random(frames[0][1].shape).astype(np.float32)
+    odd = potential.copy()
+    odd[:5] = -0.0
+    odd[5:9] = 2.0
+    for i, (ycc, sil, others) in enumerate(frames):
+        nodes = scene.nodes[i].copy()
+        if i % 5 == 3:
+            nodes[[8, 10], 0] += 25  # a misfit: a leg in the leftover
+        if i % 7 == 6:
+            nodes += [[-nodes[:, 0].min() + 2, 0]]  # the figure at the left edge: the window is clipped
+        new.learn(ycc, nodes, h, 1, sil, others)
+        old_learn(old, ycc, nodes, h, 1, sil, others)
+        for a, b in ((new.models.person, old.person), (new.models.other, old.other)):
+            assert bits(a.counts) == bits(b.counts), i
+        assert np.array_equal(ac.leftover(nodes, h, 1, sil, others), old_leftover(nodes, h, 1, sil, others))
+        for base in (None, {9: odd}):
+            got = new.stick_potentials(potential, base, ycc, sil, nodes, h)
+            want, ready = old_stick_potentials(old, was_ready, potential, base, ycc, sil, nodes, h)
+            assert (got is base) == (want is base)
+            if got is not base:
+                assert set(got) == set(want) and all(bits(got[k]) == bits(want[k]) for k in want), i
+        was_ready = ready
+    assert new.strength(h) > 0 and old.other.total > 0  # the dog was learnt and the cost was on
+
+
+def test_leftover_equals_the_whole_frame_formulation_near_every_edge():
+    _, sil, dog, _, nodes = synthetic()
+    others = np.zeros_like(sil)
+    others[100:, :20] = True
+    rng = np.random.default_rng(2)
+    for _ in range(60):
+        moved = nodes + rng.uniform(-70, 70, 2)
+        for d in (1, -1):
+            for other in (others, None):
+                want = old_leftover(moved, H, d, sil, other)
+                assert np.array_equal(ac.leftover(moved, H, d, sil, other), want)

@@ -13,6 +13,7 @@ from tracker.silhouette import (
     channel_noise,
     compensate_gain,
     fill_holes,
+    gain_medians,
     median_and_noise,
     segment,
     segment_all,
@@ -90,6 +91,8 @@ def test_gain_lookup_table_equals_the_formula(colour):
         g = (np.median(background[::8, ::8].reshape(-1, channels), axis=0)
              / np.maximum(np.median(frame[::8, ::8].reshape(-1, channels), axis=0), 1.0))
         out = compensate_gain(frame, background)
+        given = compensate_gain(frame, background, gain_medians(background))  # (the front end's, made once)
+        assert given is out if out is frame else np.array_equal(given, out)
         if np.all(np.abs(g - 1) < 0.01):
             assert out is frame
             continue
@@ -98,13 +101,15 @@ def test_gain_lookup_table_equals_the_formula(colour):
 
 
 def test_shared_colour_conversion_changes_nothing():
-    """segment_all given the frame's YCrCb (converted once by the front end) gives what it computes itself,
-    with and without a gain change."""
+    """segment_all given the frame's YCrCb and the background's gain medians (made once by the front end)
+    gives what it computes itself, with and without a gain change."""
     frame, bg = colour_scene()
     for f in (frame, (frame * 0.8).astype(np.uint8)):
         ycc = cv2.cvtColor(f, cv2.COLOR_BGR2YCrCb)
-        own, shared = segment_all(f, bg), segment_all(f, bg, frame_ycc=ycc)
-        assert all(np.array_equal(a, b) for a, b in zip(own, shared, strict=True))
+        own = segment_all(f, bg)
+        for shared in (segment_all(f, bg, frame_ycc=ycc),
+                       segment_all(f, bg, frame_ycc=ycc, background_medians=gain_medians(bg))):
+            assert all(np.array_equal(a, b) for a, b in zip(own, shared, strict=True))
 
 
 def test_shadow_band_of_the_whole_height_starts_at_the_top_row():
@@ -115,3 +120,14 @@ def test_shadow_band_of_the_whole_height_starts_at_the_top_row():
     candidates[0:30, 5:20] = True
     shadow = shadow_pixels(dark, bg, candidates, 1.0, (0.3, 0.97), band=1.0)
     assert np.array_equal(shadow, candidates)
+
+
+def test_gain_with_precomputed_medians_of_a_background_of_other_channels():
+    """A gray video with a colour background.png: the background's own (3-channel) medians are not the
+    frame's, so compensate_gain takes the background's values as the frame's channel count sees them."""
+    rng = np.random.default_rng(11)
+    background = rng.integers(60, 200, (48, 64, 3)).astype(np.uint8)
+    frame = np.clip(cv2.cvtColor(background, cv2.COLOR_BGR2GRAY) * 0.7, 0, 255).astype(np.uint8)
+    want = compensate_gain(frame, background)
+    assert want is not frame  # the gain is applied
+    assert np.array_equal(compensate_gain(frame, background, gain_medians(background)), want)

@@ -228,3 +228,50 @@ def test_significance_equals_the_neighbour_loop_bit_for_bit(seed: int) -> None:
     assert np.array_equal(significance(d), neighbour_loop_significance(d))
     field = (rng.random((30, 35)) * 20).astype(np.float32) * (rng.random((30, 35)) < 0.7)
     assert np.array_equal(significance(field), neighbour_loop_significance(field))
+
+
+def float64_propagation(mask: np.ndarray) -> np.ndarray:
+    """The distance as it was propagated before the uint16 path: exact integers a·2^30 + b·round(√2·2^30)
+    in float64, 3×3 erosions until nothing changes (the reference the uint16 sums must reproduce)."""
+    import cv2
+
+    scale, diag, big = float(2**30), float(round(SQRT2 * 2**30)), float(2**52)
+    cross = np.array([[0, 1, 0], [1, 0, 1], [0, 1, 0]], np.uint8)
+    xkernel = np.array([[1, 0, 1], [0, 0, 0], [1, 0, 1]], np.uint8)
+    out = np.zeros(mask.shape, np.float32)
+    if not mask.any():
+        return out
+    d = np.pad(np.where(mask, big, 0.0), 1)
+    while True:
+        new = np.minimum(np.minimum(cv2.erode(d, cross) + scale, cv2.erode(d, xkernel) + diag), d)
+        if np.array_equal(new, d):
+            break
+        d = new
+    return (d[1:-1, 1:-1] / scale).astype(np.float32)
+
+
+def test_uint16_step_sums_order_every_path_as_its_length() -> None:
+    """a·169 + b·239 has the sign of a + b·√2 for all |a|, |b| < 239 (and is 0 only at 0), so the shortest
+    path in the uint16 sums is the shortest path (distances < 161 take at most 160 steps of each kind)."""
+    p, q = np.meshgrid(np.arange(-238, 239), np.arange(-238, 239))
+    true_sign = np.sign(p + q * SQRT2)
+    assert np.array_equal(np.sign(p * 169 + q * 239), true_sign)
+    assert np.count_nonzero(true_sign == 0) == 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_distance_equals_the_float64_propagation_bit_for_bit(seed: int) -> None:
+    """Random shapes, rendered silhouettes, and solid blocks either side of the uint16 path's 320 px limit
+    (the widest distance there is 160.5; wider boxes take the float64 path)."""
+    from tracker.scene import SceneParams, render_scene
+    from tracker.silhouette import segment
+
+    rng = np.random.default_rng(seed)
+    masks = [random_shape(rng, *rng.integers(3, 90, 2)) for _ in range(12)]
+    scene = render_scene(SceneParams(n_frames=4, seed=seed))
+    masks += [segment(f, scene.background)[1] for f in scene.frames]
+    side = 318 + seed  # 318 … 323: both paths, and a block that fills its image (the outside is background)
+    masks += [np.ones((side, side + 5), bool), np.pad(np.ones((side, side), bool), 2)]
+    for m in masks:
+        got, want = quasi_euclidean_distance(m), float64_propagation(m)
+        assert got.dtype == want.dtype and np.array_equal(got, want), m.shape

@@ -1,9 +1,10 @@
 """Time every front-end stage per frame on a rendered 256×240 walking sequence, on one core.
 
 Usage: python tools/bench_frontend.py [--frames N] [--all-nuisances]
-Prints ms/frame and frames per second per stage (the shake check against the previous silhouette), the
-whole front end (shake check, silhouette → both potential fields), and the speed ratio of the Eq. 3.4
-implementation to a brute-force min over skeleton points.
+Prints ms/frame and frames per second per stage (the shake check against the previous silhouette; the
+person prior's region and the shanks' colour models learning from the true figure, as the tracker does
+after an ok fit), the whole front end (shake check, silhouette → both potential fields), and the speed
+ratio of the Eq. 3.4 implementation to a brute-force min over skeleton points.
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ import time  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from tracker.appearance_cost import AppearanceCost  # noqa: E402
 from tracker.camera_shake import frame_shift  # noqa: E402
 from tracker.frontend import FrontEnd, FrontEndParams  # noqa: E402
+from tracker.person_identity import PersonPrior, body_region  # noqa: E402
 from tracker.potential import potential_gaussian, potential_squared, sigma_field  # noqa: E402
 from tracker.scene import SceneParams, all_nuisances, render_scene  # noqa: E402
 from tracker.silhouette import SilhouetteParams, as_gray, segment  # noqa: E402
@@ -73,6 +76,11 @@ def main() -> None:
     bg_gray = as_gray(bg).astype(np.float32)
     bg_half = cv2.pyrDown(bg_gray)  # FrontEnd makes it once
     shake = [(as_gray(f), s.astype(np.uint8)) for f, s in zip(scene.frames[1:], sils, strict=False)]
+    h, d = scene.params.body_px, scene.params.direction
+    priors = [PersonPrior(n, np.full(len(n), 3.0), h, d) for n in scene.nodes]
+    colours = AppearanceCost()
+    fitted = [(cv2.cvtColor(f, cv2.COLOR_BGR2YCrCb), n, s) for f, n, s in zip(scene.frames, scene.nodes, sils,
+                                                                                strict=True)]
     stages = [
         ("shake check", lambda gp: frame_shift(gp[0], bg_gray, gp[1], bg_half), shake),
         ("silhouette", lambda f: segment(f, bg, sp, bg_ycc), scene.frames),
@@ -81,6 +89,8 @@ def main() -> None:
         ("sigma", lambda kd: sigma_field(*kd), list(zip(skels, dists, strict=True))),
         ("Eq. 3.4 gaussian", lambda ks: potential_gaussian(*ks), pairs),
         ("Eq. 3.3 squared", potential_squared, skels),
+        ("person prior region", lambda pr: body_region(pr, bg.shape[:2]), priors),
+        ("shank colour learn", lambda fit: colours.learn(fit[0], fit[1], h, d, fit[2], None), fitted),
         ("whole front end", both.process, scene.frames),
     ]
     print(f"{len(scene.frames)} frames {bg.shape[1]}x{bg.shape[0]}, one core, "

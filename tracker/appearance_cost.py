@@ -25,7 +25,16 @@ import cv2
 import numpy as np
 
 from .body import ANKLE_HEIGHT
-from .leg_appearance import CUT_FROM, MIN_PIXELS, LegAppearance, bin_index, thigh_cores, window
+from .leg_appearance import (
+    BINS,
+    CUT_FROM,
+    MIN_PIXELS,
+    ColourModel,
+    LegAppearance,
+    bin_index,
+    thigh_cores,
+    window,
+)
 from .limb_support import LIMB_HALF_WIDTH
 from .person_identity import FOOT_LENGTH, PersonPrior
 
@@ -47,10 +56,11 @@ def other_fraction(models: LegAppearance, bins: np.ndarray | None = None) -> np.
     return f if bins is None else f[bins]
 
 
-def separability(models: LegAppearance) -> float:
+def separability(models: LegAppearance, f: np.ndarray | None = None) -> float:
     """Mean f over the other model's own pixels minus mean f over the person's, in [0, 1]: 0 when the
-    two colour distributions are the same, → 1 when each model's colours are its own alone."""
-    f = other_fraction(models)
+    two colour distributions are the same, → 1 when each model's colours are its own alone (f: the
+    models' other_fraction, if already computed)."""
+    f = other_fraction(models) if f is None else f
     own = [float(m.counts @ f) / max(m.total, 1e-12) for m in (models.other, models.person)]
     return float(np.clip(own[0] - own[1], 0.0, 1.0))
 
@@ -64,25 +74,58 @@ def mid_thigh_row(nodes: np.ndarray) -> float:
 def cost_field(f_bins: np.ndarray, ycc: np.ndarray, silhouette: np.ndarray, top: float) -> np.ndarray:
     """float32 f (per bin: f_bins) of every silhouette pixel from row `top` down, 0 elsewhere."""
     out = np.zeros(silhouette.shape, np.float32)
-    r0 = min(max(0, int(np.ceil(top))), silhouette.shape[0])
-    rows, cols = np.nonzero(silhouette[r0:])
-    if rows.size:
-        out[rows + r0, cols] = f_bins[bin_index(ycc[rows + r0, cols])]
+    found = cost_box(f_bins, ycc, silhouette, top)
+    if found is not None:
+        out[found[1]] = found[0]
     return out
 
 
+def cost_box(f_bins: np.ndarray, ycc: np.ndarray, silhouette: np.ndarray,
+             top: float) -> tuple[np.ndarray, tuple[slice, slice]] | None:
+    """`cost_field` inside the bounding box of the silhouette from row `top` down (0 outside it), and
+    that box; None when there is no silhouette there."""
+    sil = np.asarray(silhouette, bool)
+    r0 = min(max(0, int(np.ceil(top))), sil.shape[0])
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(sil[r0:]).view(np.uint8))
+    if w == 0:
+        return None
+    box = (slice(r0 + y, r0 + y + h), slice(x, x + w))
+    inside = sil[box]
+    out = np.zeros(inside.shape, np.float32)
+    out[inside] = f_bins[bins_of(ycc[box][inside])]
+    return out, box
+
+
 def stick_fields(potential: np.ndarray, base: dict[int, np.ndarray] | None, f: np.ndarray,
-                 strength: float) -> dict[int, np.ndarray]:
+                 strength: float, box: tuple[slice, slice] | None = None) -> dict[int, np.ndarray]:
     """stick_potentials for dp.solve: each shank's field (base's, else the potential) plus
-    strength · P_outside · f, capped at P_outside (the potential's maximum, as dp.solve takes it)."""
+    strength · P_outside · f, capped at P_outside (the potential's maximum, as dp.solve takes it).
+    box: f is the cost field's part in that box (cost_box), 0 outside it, where the field is the source
+    field + 0 (so −0 becomes +0, as adding strength · P_outside · 0 makes it), capped."""
     outside = float(potential.max())
+    scale = np.float32(strength * outside)
+    if box is not None and not np.isfinite(scale):  # (∞ · 0 would be NaN outside the box)
+        box, f = None, _whole(f, box, potential.shape)
     out = dict(base or {})
     made: dict[int, np.ndarray] = {}  # one field per distinct base field (the DP caches by field)
     for k in COST_STICKS:
         src = out.get(k, potential)
         if id(src) not in made:
-            made[id(src)] = np.minimum(outside, src + np.float32(strength * outside) * f).astype(np.float32)
+            if box is None:
+                made[id(src)] = np.minimum(outside, src + scale * f).astype(np.float32)
+            else:
+                field = np.add(src, np.float32(0.0), dtype=np.float32)
+                np.minimum(field, outside, out=field)
+                field[box] = np.minimum(outside, src[box] + scale * f)
+                made[id(src)] = field
         out[k] = made[id(src)]
+    return out
+
+
+def _whole(f: np.ndarray, box: tuple[slice, slice], shape: tuple[int, int]) -> np.ndarray:
+    """A cost field's part in a box, as the whole frame's field (0 outside the box)."""
+    out = np.zeros(shape, np.float32)
+    out[box] = f
     return out
 
 
@@ -97,15 +140,36 @@ def leftover(nodes: np.ndarray, height: float, direction: int, silhouette: np.nd
     mid-thigh and within leg_appearance.WINDOW of the figure, without the fitted legs (a leg's width +
     SLACK), the shoes (a foot length around the ankles), the soles' band (a shoe the fit missed) and the
     mask's edges (mixtures with the ground)."""
-    mask = silhouette if others is None else silhouette | others
-    near = np.zeros(mask.shape, bool)
-    rows, cols = window([PersonPrior(nodes, np.zeros(len(nodes)), height, direction)], mask.shape,
+    out = np.zeros(silhouette.shape, bool)
+    found = leftover_box(nodes, height, direction, silhouette, others)
+    if found is not None:
+        out[found[1]] = found[0]
+    return out
+
+
+def leftover_box(nodes: np.ndarray, height: float, direction: int, silhouette: np.ndarray,
+                 others: np.ndarray | None) -> tuple[np.ndarray, tuple[slice, slice]] | None:
+    """`leftover` as (bool mask, box) inside the box it can be in: the window above the soles' band, one
+    pixel wider on every side inside the frame (outside it the mask is empty, so eroding the box alone
+    gives what eroding the whole frame gives); None when that window is empty."""
+    shape = silhouette.shape
+    rows, cols = window([PersonPrior(nodes, np.zeros(len(nodes)), height, direction)], shape,
                         mid_thigh_row(nodes))
-    near[rows, cols] = True
-    below = np.nonzero(mask[rows, cols].any(axis=1))[0]
-    if below.size:  # the soles: the lowest row of the foreground near the figure, a shoe's height up
-        near[max(rows.start, rows.start + int(below[-1]) - int(np.ceil(SOLE * height))):] = False
-    legs = np.zeros(mask.shape, np.uint8)
+    if rows.start >= rows.stop or cols.start >= cols.stop:
+        return None
+    below = np.nonzero(silhouette[rows, cols].any(axis=1) if others is None else
+                       (silhouette[rows, cols] | others[rows, cols]).any(axis=1))[0]
+    if below.size == 0:
+        return None  # no foreground in the window: nothing is left over
+    # the soles: the lowest row of the foreground near the figure, a shoe's height up
+    stop = max(rows.start, rows.start + int(below[-1]) - int(np.ceil(SOLE * height)))
+    if stop <= rows.start:
+        return None
+    y0, y1 = max(rows.start - 1, 0), min(stop + 1, shape[0])
+    x0, x1 = max(cols.start - 1, 0), min(cols.stop + 1, shape[1])
+    box = (slice(y0, y1), slice(x0, x1))
+    inner = (slice(rows.start - y0, stop - y0), slice(cols.start - x0, cols.stop - x0))
+    legs = np.zeros(shape, np.uint8)  # drawn on the whole frame as before (a box would clip lines anew)
     width = max(1, int(np.ceil(2 * (LIMB_HALF_WIDTH + SLACK) * height)))
     for u, v in LEG_BONES:
         cv2.line(legs, pixel(nodes[u]), pixel(nodes[v]), 1, width)
@@ -113,7 +177,49 @@ def leftover(nodes: np.ndarray, height: float, direction: int, silhouette: np.nd
     for ankle in (9, 10):  # the shoes, heel to toe (the person's own, though never seen on the thighs)
         cv2.line(legs, pixel(nodes[ankle] - HEEL * foot), pixel(nodes[ankle] + (1 - HEEL) * foot), 1,
                  max(1, int(np.ceil(2 * (FOOT_HALF_HEIGHT + SLACK) * height))))
-    return cv2.erode((mask & near & (legs == 0)).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    rest = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    mask = silhouette[box] if others is None else silhouette[box] | others[box]
+    rest[inner] = mask[inner] & (legs[box][inner] == 0)
+    return cv2.erode(rest, np.ones((3, 3), np.uint8)) > 0, box
+
+
+def bins_of(pixels: np.ndarray) -> np.ndarray:
+    """leg_appearance.bin_index of (n, 3) uint8 YCrCb pixels by shifts: BINS are powers of two, so
+    v · n // 256 is v >> (8 − log2 n), the same integers in fewer passes."""
+    shifts = [8 - int(n).bit_length() + 1 for n in BINS]
+    if [1 << (8 - s) for s in shifts] != list(BINS) or pixels.dtype != np.uint8:
+        return bin_index(pixels)
+    p = pixels.astype(np.int32)
+    p >>= np.array(shifts, np.int32)
+    return (p[:, 0] * BINS[1] + p[:, 1]) * BINS[2] + p[:, 2]
+
+
+# Relative margin by which the cumulated mass must clear `mass` for typical_level to decide by itself: the
+# float sums of ≤ 8192 counts, in any order, are within ~2e-12 of the exact ones.
+MASS_MARGIN = 1e-9
+
+
+def typical_level(model: ColourModel, mass: float = 0.9) -> float:
+    """model.typical(mass) from the bins the model has seen only (the others add exactly nothing to the
+    cumulated mass, so the level where it reaches `mass` is among the seen bins, sorted alone). Bins of
+    equal density may come in another order than the model's full sort, which moves the sums by rounding
+    only: the answer is the density of the group of equal densities within which the exact sum reaches
+    `mass`, taken here when the sums clear `mass` by MASS_MARGIN before and after that group, and left to
+    the model's own computation otherwise."""
+    d = model.density()
+    seen = np.flatnonzero(model.counts > 0)
+    seen = seen[np.argsort(d[seen])[::-1]]
+    ds = d[seen]
+    cum = np.cumsum(model.counts[seen]) / max(model.total, 1e-9)
+    i = int(np.searchsorted(cum, mass))
+    if i >= ds.size:
+        return model.typical(mass)
+    group = ds == ds[i]  # (a contiguous run: ds is sorted)
+    first, last = int(np.argmax(group)), ds.size - 1 - int(np.argmax(group[::-1]))
+    before = cum[first - 1] if first else 0.0
+    if before < mass * (1 - MASS_MARGIN) and cum[last] >= mass * (1 + MASS_MARGIN):
+        return float(ds[i])
+    return model.typical(mass)
 
 
 class AppearanceCost:
@@ -122,6 +228,7 @@ class AppearanceCost:
     def __init__(self) -> None:
         self.models = LegAppearance()
         self.was_ready = False  # the models have been ready once
+        self._fraction: tuple | None = None  # ((counts it was computed from), other_fraction, separability)
 
     def ready(self, height: float) -> bool:
         """Both models are, or once were, ready (leg_appearance: MIN_PIXELS × height² pixels as of their
@@ -133,7 +240,17 @@ class AppearanceCost:
 
     def strength(self, height: float) -> float:
         """λ / P_outside: the models' separability once both are ready, else 0."""
-        return separability(self.models) if self.ready(height) else 0.0
+        return self.fraction()[1] if self.ready(height) else 0.0
+
+    def fraction(self) -> tuple[np.ndarray, float]:
+        """(other_fraction, separability) of the models as they are: computed once per state of their
+        counts (each add replaces a model's counts array), not in every hypothesis's every fit."""
+        key = (self.models.other.counts, self.models.person.counts)
+        cached = self._fraction
+        if cached is None or cached[0][0] is not key[0] or cached[0][1] is not key[1]:
+            f = other_fraction(self.models)
+            cached = self._fraction = (key, f, separability(self.models, f))
+        return cached[1], cached[2]
 
     def stick_potentials(self, potential: np.ndarray, base: dict[int, np.ndarray] | None,
                          ycc: np.ndarray | None, silhouette: np.ndarray, predicted: np.ndarray,
@@ -143,8 +260,9 @@ class AppearanceCost:
         strength = 0.0 if ycc is None else self.strength(height)
         if not strength > 0:
             return base
-        f = cost_field(other_fraction(self.models), ycc, silhouette, mid_thigh_row(predicted))
-        return stick_fields(potential, base, f, strength)
+        found = cost_box(self.fraction()[0], ycc, silhouette, mid_thigh_row(predicted))
+        f, box = found if found is not None else (np.zeros((0, 0), np.float32), (slice(0, 0), slice(0, 0)))
+        return stick_fields(potential, base, f, strength, box)
 
     def learn(self, ycc: np.ndarray | None, nodes: np.ndarray, height: float, direction: int,
               silhouette: np.ndarray, others: np.ndarray | None) -> None:
@@ -152,13 +270,18 @@ class AppearanceCost:
         is ready, the leftover's colours untypical of the person as the other's."""
         if ycc is None or not np.isfinite(nodes).all():
             return
-        core = silhouette & (thigh_cores(PersonPrior(nodes, np.zeros(len(nodes)), height, direction),
-                                         silhouette.shape) > 0)
+        cores = thigh_cores(PersonPrior(nodes, np.zeros(len(nodes)), height, direction), silhouette.shape)
+        x, y, w, h = cv2.boundingRect(cores)  # the cores' pixels in the silhouette (counted: in any order)
+        core = (cores[y:y + h, x:x + w] > 0) & (silhouette[y:y + h, x:x + w] != 0)
+        person = self.models.person
         if core.any():
-            self.models.person.add(bin_index(ycc[core]))
-        if self.models.person.total < MIN_PIXELS * height * height:
+            person.add(bins_of(ycc[y:y + h, x:x + w][core]))
+        if person.total < MIN_PIXELS * height * height:
             return  # (as leg_appearance: what is typical of the person needs a model of the person)
-        bins = bin_index(ycc[leftover(nodes, height, direction, silhouette, others)])
-        bins = bins[self.models.person.density()[bins] < self.models.person.typical()]
+        found = leftover_box(nodes, height, direction, silhouette, others)
+        if found is None or not found[0].any():
+            return  # nothing left over: the other's model stays as it is (the person's density is not needed)
+        bins = bins_of(ycc[found[1]][found[0]])
+        bins = bins[person.density()[bins] < typical_level(person)]
         if bins.size:
             self.models.other.add(bins)

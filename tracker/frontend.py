@@ -15,7 +15,7 @@ from . import skeleton as skel
 from .camera_shake import frame_shift, shifted
 from .leg_appearance import LegAppearance
 from .person_identity import PersonPrior, body_region
-from .silhouette import SilhouetteParams, as_gray, segment_all
+from .silhouette import SilhouetteParams, as_gray, gain_medians, segment_all
 
 FIELDS = ("gaussian", "squared")
 
@@ -79,6 +79,7 @@ class FrontEnd:
         self.previous: np.ndarray | None = None  # uint8 person mask of the previous frame
         self.background_gray = as_gray(background).astype(np.float32)
         self.background_half = cv2.pyrDown(self.background_gray)  # the shake check's half resolution
+        self.background_medians = gain_medians(background)  # what the gain compensation compares with
         self.legs = LegAppearance()
         self.last_prior: PersonPrior | list[PersonPrior] | None = None  # the last the colour cut followed
 
@@ -99,7 +100,8 @@ class FrontEnd:
         if p.stabilise:
             person = self.previous
             if person is None:  # no last place (first frame, after a loss): this frame's own silhouette
-                alone = segment_all(frame, self.background, p.silhouette, self.background_ycc, frame_ycc=ycc)
+                alone = segment_all(frame, self.background, p.silhouette, self.background_ycc, frame_ycc=ycc,
+                                    background_medians=self.background_medians)
                 person = alone[1].astype(np.uint8)
             shift = frame_shift(as_gray(frame), self.background_gray, person, self.background_half)
         aligned = shifted(frame, -shift) if shift.any() else None
@@ -117,7 +119,7 @@ class FrontEnd:
             diff, sil, t, others = alone
         else:
             diff, sil, t, others = segment_all(frame, self.background, p.silhouette, self.background_ycc,
-                                               region, self.previous, exclude, ycc)
+                                               region, self.previous, exclude, ycc, self.background_medians)
         if isinstance(prior, PersonPrior) and cut_ycc is not None:  # colours are learnt from one sure figure
             self.legs.learn(cut_ycc, prior, sil, others)
         self.previous = sil.astype(np.uint8) if sil.any() else None

@@ -83,13 +83,17 @@ def difference(frame: np.ndarray, background: np.ndarray,
     return combine(dy, chroma)
 
 
-def compensate_gain(frame: np.ndarray, background: np.ndarray) -> np.ndarray:
+def compensate_gain(frame: np.ndarray, background: np.ndarray,
+                    background_medians: np.ndarray | None = None) -> np.ndarray:
     """The frame scaled per channel so its median brightness matches the background's (the person is
-    a minority of the pixels, so the medians see the background)."""
+    a minority of the pixels, so the medians see the background). background_medians: the background's
+    `gain_medians`, if already computed (they are the same every frame; used when the background has as
+    many channels as the frame)."""
     channels = frame.shape[2] if frame.ndim == 3 else 1
     f = frame[::8, ::8].reshape(-1, channels)
-    b = background[::8, ::8].reshape(-1, channels)
-    g = channel_medians(b) / np.maximum(channel_medians(f), 1.0)
+    if background_medians is None or background.ndim != frame.ndim:
+        background_medians = channel_medians(background[::8, ::8].reshape(-1, channels))
+    g = background_medians / np.maximum(channel_medians(f), 1.0)
     if np.all(np.abs(g - 1) < 0.01):
         return frame
     if frame.dtype != np.uint8 or frame.size < 256:
@@ -99,6 +103,11 @@ def compensate_gain(frame: np.ndarray, background: np.ndarray) -> np.ndarray:
     # arrays are left to the formula: OpenCV rounds a few elements by another code path than many)
     lut = cv2.convertScaleAbs(np.arange(256, dtype=np.float32)[:, None] * g[None, :])
     return cv2.LUT(frame, lut.reshape(256, 1, channels) if frame.ndim == 3 else lut.reshape(256))
+
+
+def gain_medians(image: np.ndarray) -> np.ndarray:
+    """The per-channel medians compensate_gain compares (of every 8th pixel of every 8th row)."""
+    return channel_medians(image[::8, ::8].reshape(-1, image.shape[2] if image.ndim == 3 else 1))
 
 
 def channel_medians(values: np.ndarray) -> np.ndarray:
@@ -161,13 +170,14 @@ def median_and_noise(diff: np.ndarray) -> tuple[float, float]:
 
 
 def channel_noise(diff: np.ndarray) -> list[float]:
-    """`noise_sigma` of each channel of an (H, W, C) uint8 difference, from one histogram of all C."""
-    sample = diff[::4, ::4].reshape(-1, diff.shape[2])
-    n, channels = sample.shape
+    """`noise_sigma` of each channel of an (H, W, C) uint8 difference, from one histogram per channel."""
+    sample = diff[::4, ::4]
+    channels = diff.shape[2]
+    n = sample.shape[0] * sample.shape[1]
     if n == 0:
         return [noise_sigma(diff[:, :, c]) for c in range(channels)]
     span = np.arange(channels) * 256
-    hist = np.bincount((sample + span.astype(np.int32)).ravel(), minlength=256 * channels)
+    hist = np.concatenate([np.bincount(sample[:, :, c].ravel(), minlength=256) for c in range(channels)])
     cum = hist.reshape(channels, 256).cumsum(axis=1)
     twice = (cum <= (n - 1) // 2).sum(axis=1) + (cum <= n // 2).sum(axis=1)  # 2 × median per channel
     dev = np.abs(2 * np.arange(256)[None, :] - twice[:, None]) + 2 * span[:, None]  # 2·|v − median|
@@ -327,12 +337,14 @@ def segment(frame: np.ndarray, background: np.ndarray, params: SilhouetteParams 
 def segment_all(frame: np.ndarray, background: np.ndarray, params: SilhouetteParams = SilhouetteParams(),
                 background_ycc: np.ndarray | None = None, region: np.ndarray | None = None,
                 previous: np.ndarray | None = None, exclude: np.ndarray | None = None,
-                frame_ycc: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+                frame_ycc: np.ndarray | None = None, background_medians: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """`segment` plus the bool mask of the other foreground (blobs and pieces not taken as the person);
-    frame_ycc: the frame's YCrCb, if already converted (used when the gain leaves the frame as it is)."""
+    frame_ycc: the frame's YCrCb, if already converted (used when the gain leaves the frame as it is);
+    background_medians: the background's gain_medians, if already computed."""
     given = frame
     if params.gain:
-        frame = compensate_gain(frame, background)
+        frame = compensate_gain(frame, background, background_medians)
     dy, chroma, weight = channel_differences(frame, background, background_ycc,
                                              frame_ycc if frame is given and frame.ndim == 3 else None)
     diff = combine(dy, chroma)

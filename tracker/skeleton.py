@@ -6,6 +6,7 @@ nonsignificant skeleton points with a threshold K of about 0.5; the distance is 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import cv2
@@ -27,6 +28,25 @@ _XKERNEL = np.array([[1, 0, 1], [0, 0, 0], [1, 0, 1]], np.uint8)
 EPS = 1e-4
 
 
+# The same propagation in uint16 for silhouettes up to _SMALL px across: a straight step counts _S16, a
+# diagonal one _D16 (239/169, a convergent of √2: a·169 + b·239 orders the a + b·√2 of all |a|, |b| < 239
+# as they are, so every pixel's shortest path has the same (a, b)); its distance is < 161, its sum < 27500,
+# and a table gives each sum's float32 distance as the float64 one.
+_S16, _D16 = 169, 239
+_UNREACHED = 65535 - _D16  # not yet reached: + a step stays ≤ 65535, and above every real sum
+_SMALL = 320
+
+
+@functools.cache
+def _distance_of_sum16() -> np.ndarray:
+    """float32 distance a + b·√2 (as the float64 propagation rounds it) of each uint16 sum a·_S16 + b·_D16."""
+    out = np.full(65536, np.nan, np.float32)
+    for b in range(_S16):  # b < _S16: each sum below 65535 is one (a, b)
+        a = np.arange((65534 - b * _D16) // _S16 + 1)
+        out[a * _S16 + b * _D16] = (a * _SCALE + b * _DIAG) / _SCALE
+    return out
+
+
 def quasi_euclidean_distance(mask: np.ndarray) -> np.ndarray:
     """Montanari's distance of every foreground pixel to the background (float32, background 0).
 
@@ -43,6 +63,9 @@ def quasi_euclidean_distance(mask: np.ndarray) -> np.ndarray:
         return out
     cols = np.flatnonzero(fg.any(axis=0))
     y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    if min(y1 - y0, x1 - x0) <= _SMALL:  # every distance ≤ (min side + 1) / 2 < 161
+        out[y0:y1, x0:x1] = _distance_of_sum16()[_propagate16(fg[y0:y1, x0:x1])]
+        return out
     # Bounding box padded by one background pixel (which also stands for the outside of the image).
     d = np.zeros((y1 - y0 + 2, x1 - x0 + 2), np.float64)
     d[1:-1, 1:-1] = np.where(fg[y0:y1, x0:x1], _BIG, 0.0)
@@ -61,6 +84,32 @@ def quasi_euclidean_distance(mask: np.ndarray) -> np.ndarray:
     return out
 
 
+def _propagate16(fg: np.ndarray) -> np.ndarray:
+    """uint16 sums a·_S16 + b·_D16 of the shortest paths from a bool box's pixels to its background or
+    beyond its edges: the float64 propagation's steps, each neighbour minimum taken over shifted views of
+    the padded box (no border handling: its pad is background throughout). Unreached pixels hold
+    _UNREACHED, so no sum exceeds 65535."""
+    h, w = fg.shape
+    a, b = np.zeros((h + 2, w + 2), np.uint16), np.zeros((h + 2, w + 2), np.uint16)
+    a[1:-1, 1:-1] = fg
+    a *= _UNREACHED
+    pair = np.empty((h + 2, w), np.uint16)  # min of the left and right neighbours, on every padded row
+    straight, diagonal = np.empty((h, w), np.uint16), np.empty((h, w), np.uint16)
+    while True:
+        np.minimum(a[:, :-2], a[:, 2:], out=pair)
+        np.minimum(a[:-2, 1:-1], a[2:, 1:-1], out=straight)
+        np.minimum(straight, pair[1:-1], out=straight)
+        np.minimum(pair[:-2], pair[2:], out=diagonal)
+        straight += _S16
+        diagonal += _D16
+        np.minimum(straight, diagonal, out=straight)
+        inner = b[1:-1, 1:-1]
+        np.minimum(straight, a[1:-1, 1:-1], out=inner)
+        if np.array_equal(inner, a[1:-1, 1:-1]):
+            return inner
+        a, b = b, a
+
+
 def significance(dist: np.ndarray) -> np.ndarray:
     """s(P) = d(P) − max over the 8 neighbours Q of (d(Q) − |PQ|), on foreground pixels (else 0).
 
@@ -69,12 +118,19 @@ def significance(dist: np.ndarray) -> np.ndarray:
     """
     dist = np.asarray(dist)
     out = np.zeros(dist.shape, np.float32)
-    rows = np.flatnonzero((dist > 0).any(axis=1))
-    if rows.size == 0:
-        return out
-    cols = np.flatnonzero((dist > 0).any(axis=0))
-    y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-    h, w = y1 - y0, x1 - x0
+    found = significance_box(dist)
+    if found is not None:
+        out[found[1]] = found[0]
+    return out
+
+
+def significance_box(dist: np.ndarray) -> tuple[np.ndarray, tuple[slice, slice]] | None:
+    """`significance` (float32) inside the bounding box of the positive distances, and that box (None
+    when there is none): outside it s is 0."""
+    x0, y0, w, h = cv2.boundingRect(np.ascontiguousarray(dist > 0).view(np.uint8))
+    if w == 0:
+        return None
+    y1, x1 = y0 + h, x0 + w
     # Foreground bounding box padded by 1; outside the image is background (d = 0).
     pad = np.zeros((h + 2, w + 2), np.float64)
     pad[1:-1, 1:-1] = dist[y0:y1, x0:x1]
@@ -89,8 +145,7 @@ def significance(dist: np.ndarray) -> np.ndarray:
     best = np.maximum(straight, diagonal, out=straight)
     s = d - best
     s[(d <= 0) | (s < EPS)] = 0.0
-    out[y0:y1, x0:x1] = s
-    return out
+    return s.astype(np.float32), (slice(y0, y1), slice(x0, x1))
 
 
 def skeleton(dist: np.ndarray, k: float = 0.5) -> np.ndarray:
@@ -104,4 +159,9 @@ def skeleton(dist: np.ndarray, k: float = 0.5) -> np.ndarray:
     of maximal discs; K ≈ 0.5 (the paper's value) drops the 45° corner spurs, whose s is √2 − 1.
     """
     d = np.asarray(dist)
-    return (d > 0) & (significance(d) > k + EPS)
+    out = np.zeros(d.shape, bool)
+    found = significance_box(d)  # (d > 0 only inside its box)
+    if found is not None:
+        s, box = found
+        out[box] = (d[box] > 0) & (s > k + EPS)
+    return out
