@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -18,7 +20,7 @@ from tracker.tracking import prior_costs
 def _clear_caches() -> None:
     dp.clear_caches()
     assert not (dp._GEOMETRY or dp._PAIR_INDEX or dp._SORTED or stick_energy._LERP)
-    assert stick_energy._lerp_held == 0
+    assert stick_energy._lerp_held == stick_energy._window_held == dp._geometry_held == 0
 
 
 def _angles(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
@@ -94,6 +96,37 @@ def test_solve_same_with_warm_caches_and_stick_cache():
         assert np.array_equal(got.stick_energy, ref.stick_energy)
         assert all(np.array_equal(t, r) for t, r in zip(got.tables, ref.tables, strict=True))
     assert len(cache) == N_NODES - 1
+
+
+def test_stick_cache_shared_by_both_walking_directions():
+    """A stick's energy table is the same for either walking direction (its θ is not): solving one
+    direction after the other on one stick cache gives each exactly its own uncached answer."""
+    potential, areas, cons, unary = _problem((0.0, 0.0))
+    backwards = dataclasses.replace(cons, direction=-1)
+    _clear_caches()
+    refs = [solve(potential, areas, c, unary=unary) for c in (cons, backwards)]
+    cache: dict = {}
+    for c, ref in zip((cons, backwards, cons), (*refs, refs[0]), strict=True):
+        got = solve(potential, areas, c, unary=unary, stick_cache=cache)
+        assert np.array_equal(got.nodes, ref.nodes, equal_nan=True) and got.energy == ref.energy
+        assert all(np.array_equal(t, r) for t, r in zip(got.tables, ref.tables, strict=True))
+    assert len(cache) == N_NODES - 1  # one entry per stick, holding both directions' θ
+    assert {len(entry[2]) for entry in cache.values()} == {2}
+
+
+def test_geometry_cache_stays_within_its_budget(monkeypatch):
+    """The stick-geometry cache drops its least recently used tables beyond its budget (pairs held)."""
+    potential, areas, cons, _ = _problem((0.0, 0.0))
+    _clear_caches()
+    solve(potential, areas, cons)
+    full = dp._geometry_held
+    assert full == sum(v[0].size for v in dp._GEOMETRY.values()) > 0
+    monkeypatch.setattr(dp, "_GEOMETRY_BUDGET", full // 2)
+    solve(*_problem((7.0, 3.0))[:3])  # the same relative placements elsewhere: all hits, nothing added
+    assert dp._geometry_held == full
+    moved = [SearchArea((a.origin[0] + i, a.origin[1]), a.step, a.shape) for i, a in enumerate(areas)]
+    solve(potential, moved, cons)  # new relative placements: the budget evicts
+    assert dp._geometry_held == sum(v[0].size for v in dp._GEOMETRY.values()) <= full // 2
 
 
 def test_non_integer_grids_are_not_shared():

@@ -3,9 +3,10 @@
 Usage: python tools/bench_tracking.py [--frames N] [--breakdown] [--repeat N]
 Prints frames per second of the tracker on the bundled rendered scene, the front end's share, and
 the speed ratio of the production DP to the pairwise reference on the tracker's own search areas.
---breakdown also prints where a second run's time goes (ms per frame, wall and CPU), per stage and
-per kind of DP solve. --repeat N also prints the fastest of N more runs of the whole scene, caches
-warm (the first run builds the stick-geometry and bilinear-weight caches a long video reuses).
+--breakdown also prints where one more run's time goes (ms per frame, wall and CPU), per stage and
+per kind of DP solve, with the caches as the runs before left them (warm). --repeat N also prints
+the fastest of N more runs of the whole scene, caches warm (the first run builds the stick-geometry
+and bilinear-weight caches a long video reuses).
 """
 
 from __future__ import annotations
@@ -96,7 +97,7 @@ def breakdown(scene) -> None:
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     spent["rest (tracker bookkeeping)"] = [wall - sum(v[0] for v in spent.values()),
                                           cpu - sum(v[1] for v in spent.values()), 0]
-    print(f"\nbreakdown of one run ({n} frames; ms per frame, wall / CPU; calls per frame):")
+    print(f"\nbreakdown of one more run, caches warm ({n} frames; ms per frame, wall / CPU; calls/frame):")
     for key, (w, c, calls) in sorted(spent.items(), key=lambda kv: -kv[1][1]):
         share = c / cpu * 100
         print(f"  {key:28s} {w / n * 1e3:6.2f} / {c / n * 1e3:6.2f} ms  {share:4.1f}%  {calls / n:4.2f}")
@@ -166,6 +167,8 @@ def main() -> None:
         best = min(cpu_time(lambda: list(Tracker(scene.background, scene.params.fps).run(scene.frames)))
                    for _ in range(args.repeat))
         print(f"fastest of {args.repeat} more runs: {best / n * 1e3:6.1f} ms/frame CPU {n / best:6.1f} fps")
+    if args.breakdown:  # before the solve below empties the caches: the steady state, as --repeat's
+        breakdown(scene)
     # The run's largest solve (the coarse whole-figure search): its areas, constraints and priors.
     a, k = max(calls, key=lambda c: sum(area.size for area in c[0][1]))
     k.pop("stick_cache", None)  # the run's tables: timing the solve, not a cache hit
@@ -180,8 +183,6 @@ def main() -> None:
     same = bool(np.array_equal(fast.index, slow.index))
     print(f"DP on the run's largest solve (area sizes {sizes}): fast {fast_s * 1e3:.1f} ms, "
           f"pairwise {slow_s * 1e3:.0f} ms, ratio {slow_s / fast_s:.0f}x, same figure: {same}")
-    if args.breakdown:
-        breakdown(scene)
 
 
 if __name__ == "__main__":

@@ -429,8 +429,19 @@ def _stick_tables(
     return energy, theta
 
 
+def _stick_theta(a: SearchArea, b: SearchArea, direction: int) -> np.ndarray:
+    """The θ table :func:`_stick_tables` gives for a → b in that direction (read-only)."""
+    if a.size * b.size > _GEOMETRY_MAX_PAIRS:
+        _, theta, flat = _offset_geometry(a, b, direction)
+        return _read_only(theta[flat])
+    return _stick_geometry(a, b, direction)[1]
+
+
 _GEOMETRY: OrderedDict = OrderedDict()  # (relative geometry, direction) → (length, θ), oldest use first
-_GEOMETRY_ENTRIES = 512  # at most 512 × 2 × 20000 doubles (164 MB); the tracker's are ~100× smaller
+# Pairs kept in all (length and θ, 16 bytes a pair: 64 MB), least recently used dropped first: a run's
+# distinct relative placements recur (the bundled scene's ~1000 hold ~1.2 M pairs); fewer kept misses.
+_GEOMETRY_BUDGET = 1 << 22
+_geometry_held = 0
 _GEOMETRY_MAX_PAIRS = 20000  # larger tables are rare and cost more to keep than to recompute
 
 
@@ -513,6 +524,7 @@ def _pair_index(
 
 def _stick_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.ndarray, np.ndarray]:
     """(|A(a)|, |A(b)|) read-only stick lengths |q − p| and orientations θ (figure.orientation), cached."""
+    global _geometry_held
     key = _geometry_key(a, b, direction)
     hit = None if key is None else _GEOMETRY.get(key)
     if hit is not None:
@@ -523,8 +535,9 @@ def _stick_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.nd
     theta.setflags(write=False)
     if key is not None:
         _GEOMETRY[key] = (length, theta)
-        if len(_GEOMETRY) > _GEOMETRY_ENTRIES:
-            _GEOMETRY.popitem(last=False)
+        _geometry_held += length.size
+        while _geometry_held > _GEOMETRY_BUDGET:
+            _geometry_held -= _GEOMETRY.popitem(last=False)[1][0].size
     return length, theta
 
 
@@ -533,7 +546,9 @@ def clear_caches() -> None:
 
     They only ever return what a recomputation would, so clearing them changes no result.
     """
+    global _geometry_held
     _GEOMETRY.clear()
+    _geometry_held = 0
     _PAIR_INDEX.clear()
     _SORTED.clear()
     stick_energy_module.clear_lerp_cache()
@@ -565,17 +580,24 @@ def _energy_tables(
     samples = constraints.samples()
     energy: list = [None] * N_NODES
     theta: list = [None] * N_NODES
+    direction = constraints.direction
     for k in sticks:
         field = potential if stick_potentials is None else stick_potentials.get(k, potential)
-        key = (id(field), areas[PARENT[k]], areas[k], samples[k - 1], outside, nominal[k - 1],
-               float(lengths[k - 1, 0]), float(lengths[k - 1, 1]), constraints.direction, method)
+        a, b = areas[PARENT[k]], areas[k]
+        # The energy does not depend on the walking direction (θ does): the two directions' trackers
+        # share a stick's energy table where their areas coincide, each with its own θ.
+        key = (id(field), a, b, samples[k - 1], outside, nominal[k - 1], float(lengths[k - 1, 0]),
+               float(lengths[k - 1, 1]), method)
         hit = None if stick_cache is None else stick_cache.get(key)
         if hit is not None and hit[0] is field:
-            energy[k], theta[k] = hit[1], hit[2]
+            energy[k] = hit[1]
+            theta[k] = hit[2].get(direction)
+            if theta[k] is None:
+                theta[k] = hit[2][direction] = _stick_theta(a, b, direction)
             continue
-        energy[k], theta[k] = _stick_tables(field, areas[PARENT[k]], areas[k], key[3:-1], method)
+        energy[k], theta[k] = _stick_tables(field, a, b, (*key[3:-1], direction), method)
         if stick_cache is not None:
-            stick_cache[key] = (field, energy[k], theta[k])  # holds field: its id stays unique
+            stick_cache[key] = (field, energy[k], {direction: theta[k]})  # holds field: its id stays unique
     image_energy = energy
     if unary is not None:
         energy = list(energy)

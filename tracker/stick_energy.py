@@ -95,7 +95,10 @@ def _lerp_matrix(offset: np.ndarray, frac: np.ndarray, size: int) -> np.ndarray:
 
 
 _LERP: OrderedDict = OrderedDict()  # (axis a, axis b, n) bytes → (starts, lerp matrix, size), oldest first
-_LERP_BUDGET = 1 << 23  # matrix elements kept in all (32 MB of float32), least recently used dropped first
+# Matrix elements kept in all (128 MB of float32), least recently used dropped first: the relative axes
+# of a run recur (the bundled scene's ~600 take ~70 MB; a quarter of this budget missed one lookup in six
+# on a second pass, the legs' large ones one in four).
+_LERP_BUDGET = 1 << 25
 _LERP_MAX_ELEMENTS = 1 << 17  # bigger ones hardly recur and would flush the rest
 _lerp_held = 0
 
@@ -138,10 +141,10 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarr
 
 def clear_lerp_cache() -> None:
     """Empty the caches of per-axis bilinear weights and window indices (results do not depend on them)."""
-    global _lerp_held
+    global _lerp_held, _window_held
     _LERP.clear()
     _WINDOW.clear()
-    _lerp_held = 0
+    _lerp_held = _window_held = 0
 
 
 def _block(potential: np.ndarray, r0: int, c0: int, rows: int, cols: int, outside: float) -> np.ndarray:
@@ -187,7 +190,10 @@ def pair_energy_table(
 
 
 _WINDOW: OrderedDict = OrderedDict()  # (id rows, id cols, width) → (rows, cols, flat index), oldest first
-_WINDOW_ENTRIES = 256
+# Index elements kept in all (64 MB of int64), least recently used dropped first: one entry per pair of
+# recurring axes (the bundled scene's ~960 take ~40 MB; 256 of them missed more than they hit).
+_WINDOW_BUDGET = 1 << 23
+_window_held = 0
 
 
 def _window_index(rows: np.ndarray, cols: np.ndarray, width: int) -> np.ndarray:
@@ -196,6 +202,7 @@ def _window_index(rows: np.ndarray, cols: np.ndarray, width: int) -> np.ndarray:
     rows, cols are the lerp cache's read-only arrays, so the index recurs with them: kept by their
     identity (the entry holds both, so the ids stay theirs).
     """
+    global _window_held
     key = (id(rows), id(cols), width)
     hit = _WINDOW.get(key)
     if hit is not None and hit[0] is rows and hit[1] is cols:
@@ -205,8 +212,9 @@ def _window_index(rows: np.ndarray, cols: np.ndarray, width: int) -> np.ndarray:
     if not rows.flags.writeable and not cols.flags.writeable:
         flat.setflags(write=False)
         _WINDOW[key] = (rows, cols, flat)
-        if len(_WINDOW) > _WINDOW_ENTRIES:
-            _WINDOW.popitem(last=False)
+        _window_held += flat.size
+        while _window_held > _WINDOW_BUDGET:
+            _window_held -= _WINDOW.popitem(last=False)[1][2].size
     return flat
 
 
