@@ -69,31 +69,39 @@ class ProtoBytesField(Payload):
 
 class ChunkBuffer:
     """The records of the chunk being built, in one buffer reused for every chunk (mcap's ChunkBuilder
-    interface, as the Writer uses it); message indexes as (log time, offset) lists per channel."""
+    interface, as the Writer uses it); message indexes as (log time, offset) lists per channel. Bytes are
+    copied in through a memoryview of the buffer and headers packed in place (~2 µs less a message than
+    numpy slices); the buffer is numpy's, left untouched until written (a lane never used costs nothing)."""
 
     def __init__(self, capacity: int) -> None:
-        self._buf = np.empty(max(capacity, 1 << 16), dtype=np.uint8)
         self.count = 0
+        self._allocate(max(capacity, 1 << 16))
         self.num_messages = 0
         self.message_start_time = self.message_end_time = 0
         self.message_indices: dict[int, list[tuple[int, int]]] = {}
 
-    def _reserve(self, n: int) -> np.ndarray:
-        """The next `n` bytes of the buffer (grown when full), counted as written."""
-        start, end = self.count, self.count + n
-        if end > len(self._buf):
-            grown = np.empty(max(end, 2 * len(self._buf)), dtype=np.uint8)
-            grown[:start] = self._buf[:start]
-            self._buf = grown
-        self.count = end
-        return self._buf[start:end]
+    def _allocate(self, size: int) -> None:
+        """A new buffer of `size` bytes holding the records so far."""
+        grown = np.empty(size, dtype=np.uint8)
+        if hasattr(self, "_buf"):
+            grown[:self.count] = self._buf[:self.count]
+        self._buf, self._bytes = grown, memoryview(grown)
+
+    def _reserve(self, n: int) -> int:
+        """Room for the next `n` bytes (the buffer grown when full), counted as written; their offset."""
+        start = self.count
+        if start + n > len(self._buf):
+            self._allocate(max(start + n, 2 * len(self._buf)))
+        self.count = start + n
+        return start
 
     def add_record(self, record: Any) -> None:
         """A schema or channel record (written by its mcap record class)."""
         builder = RecordBuilder()
         record.write(builder)
         data = builder.end()
-        self._reserve(len(data))[:] = np.frombuffer(data, np.uint8)
+        start = self._reserve(len(data))
+        self._bytes[start:self.count] = data
 
     add_channel = add_schema = add_record
 
@@ -101,20 +109,24 @@ class ChunkBuffer:
                     data: bytes | Payload) -> None:
         if self.num_messages == 0:
             self.message_start_time = self.message_end_time = log_time
-        else:
-            self.message_start_time = min(self.message_start_time, log_time)
-            self.message_end_time = max(self.message_end_time, log_time)
-        self.message_indices.setdefault(channel_id, []).append((log_time, self.count))
+        elif log_time < self.message_start_time:
+            self.message_start_time = log_time
+        elif log_time > self.message_end_time:
+            self.message_end_time = log_time
+        index = self.message_indices.get(channel_id)
+        if index is None:
+            index = self.message_indices[channel_id] = []
+        index.append((log_time, self.count))
         self.num_messages += 1
         payload = isinstance(data, Payload)
         n = data.nbytes if payload else len(data)
-        record = self._reserve(MESSAGE_HEADER.size + n)
-        MESSAGE_HEADER.pack_into(record, 0, Opcode.MESSAGE, MESSAGE_FIELDS + n, channel_id, sequence,
+        start = self._reserve(MESSAGE_HEADER.size + n)
+        MESSAGE_HEADER.pack_into(self._bytes, start, Opcode.MESSAGE, MESSAGE_FIELDS + n, channel_id, sequence,
                                  log_time, publish_time)
         if payload:
-            data.write_into(record[MESSAGE_HEADER.size:])
+            data.write_into(self._buf[start + MESSAGE_HEADER.size:self.count])
         else:
-            record[MESSAGE_HEADER.size:] = np.frombuffer(data, np.uint8)
+            self._bytes[start + MESSAGE_HEADER.size:self.count] = data
 
     def view(self) -> memoryview:
         """The chunk's records so far (valid until the next add)."""
@@ -157,9 +169,6 @@ class ChunkLanes:
     def count(self) -> int:
         return max(self.records.count, self.separate.count)
 
-    def lane(self, channel_id: int) -> ChunkBuffer:
-        return self.separate if channel_id in self.separated else self.records
-
 
 class ChunkWriter(Writer):
     """mcap.writer.Writer (zstd chunks) with chunks built in place (ChunkBuffer), `Payload` message data
@@ -173,6 +182,7 @@ class ChunkWriter(Writer):
                 raise RuntimeError(f"mcap Writer has no {name} (mcap version changed?)")
         self._lanes = ChunkLanes(chunk_size)
         self._Writer__chunk_builder = self._lanes
+        self._stats = self._Writer__statistics
         self._chunk_size = chunk_size
         # A window as large as the chunk: every earlier frame in it can be matched (the background repeats);
         # level 3's own window (2 MiB, ~2 frames at 256×240) left chunks ~25 % larger and slower.
@@ -187,15 +197,17 @@ class ChunkWriter(Writer):
     def add_message(self, channel_id: int, log_time: int, data: bytes | Payload, publish_time: int,
                     sequence: int = 0) -> None:
         """As Writer.add_message; `data` may be a Payload (written straight into the chunk)."""
-        stats = self._Writer__statistics
+        stats = self._stats
         if stats.message_count == 0:
             stats.message_start_time = stats.message_end_time = log_time
-        else:
-            stats.message_start_time = min(log_time, stats.message_start_time)
-            stats.message_end_time = max(log_time, stats.message_end_time)
+        elif log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        elif log_time > stats.message_end_time:
+            stats.message_end_time = log_time
         stats.channel_message_counts[channel_id] += 1
         stats.message_count += 1
-        chunk = self._lanes.lane(channel_id)
+        lanes = self._lanes  # the lane of the channel (ChunkLanes), inline: this runs ~50 times a frame
+        chunk = lanes.separate if channel_id in lanes.separated else lanes.records
         chunk.add_message(channel_id, sequence, log_time, publish_time, data)
         if chunk.count > self._chunk_size:
             self._write_chunk(chunk)

@@ -4,9 +4,10 @@ Logging every component of every frame with `rec.log` costs ~80 µs a call in Py
 and the batcher cuts a chunk per entity every 200 ms tick, so the number of chunks (and the .rrd's size
 and the SDK's memory) grew with the run's wall time. Here each entity's rows wait in plain lists and
 `send_columns` writes them as one chunk per entity per flush: the chunk count follows the frame count.
-Every chunk costs the FileSink memory until the file is closed (its entry in the footer's manifest: ~0.3 KB
-per component and timeline) and ~1 KB of file, so a recorder sends few, large chunks (`nbytes` tells it
-which are large) of few components: what is the same in every row is logged once, static.
+Every chunk costs the FileSink memory until the file is closed (its row in the footer's manifest, which has
+columns for every component of the recording, static ones included: 2.4-3.3 KB a chunk of a stickgait .rrd,
+`tools/bench_recorders.py --footer-cost`) and ~1 KB of file, so a recorder sends few, large chunks (`nbytes`
+tells it which are large) of few components: what is the same in every row is logged once, static.
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ class RowBuffer:
     """Image rows of one size written in place, back to back, into one buffer (no per-row array, no
     concatenation when sent): `next_row()` gives the bytes to fill. send_columns takes the buffer without
     copying and holds it until the chunk is written, so the next rows go to a new buffer (`clear()`); a
-    spare buffer reused once released saved no measurable time and held 4 MB an entity more."""
+    spare buffer reused once released (writing into warm pages: −0.17 ms a frame) raised the peak by ~20 MB
+    (tools/bench_recorders.py --long), as each entity then holds two resident buffers."""
 
     def __init__(self, row_bytes: int, rows: int) -> None:
         self.row_bytes, self.rows = row_bytes, 0

@@ -4,12 +4,13 @@ The frame is stored as JPEG and the float fields as float16 (for viewing; the MC
 Timelines: `frame` (sequence) and `video_time` (duration). Rows are queued and sent as one chunk per entity
 (rerun_columns; images written in place into one buffer per entity and chunk): every `flush_every` frames when
 given, else after as much video as is already in the file (1, 2, 4, 8 s…), at most `flush_seconds`; an
-image entity whose queued rows reach `chunk_bytes` is sent on its own in between. Every chunk's footer
-entry (~3-5 KB measured, images or not) stays in memory until close, so few chunks keep a long run's memory
-growth small: the angles are 4 entities of many series (names.ANGLE_GROUPS). Image chunks stay at 4 MB
-(8 MB halved their count but raised the peak by ~80 MB in tools/bench_recorders.py --long). A killed run
-loses at most half its video, and at most `flush_seconds` of it (the .mcap, flushed every second, keeps
-more).
+image entity whose queued rows reach `chunk_bytes` is sent on its own in between. Every chunk's footer entry
+stays in memory until close (2.4-3.3 KB, tools/bench_recorders.py --footer-cost), the one part of the sink's
+memory that grows with the run: at 0.17 chunks a frame (10-s flushes of 25 entities, 4 MB image chunks) ~0.4
+KB a frame, 7 MB in 10 minutes (--long: everything else stays flat). The angles are 4 entities of many series
+(names.ANGLE_GROUPS) to keep the chunks few. Image chunks stay at 4 MB: 8 MB would cut a quarter of the
+chunks (~2 MB in 10 minutes) but queue 16 MB more rows (the peak rose ~80 MB when tried). A killed run loses
+at most half its video, and at most `flush_seconds` of it (the .mcap, flushed every second, keeps more).
 """
 
 from __future__ import annotations

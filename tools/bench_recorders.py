@@ -1,16 +1,24 @@
 """Recorder sizes and speed: bytes and CPU time per frame of each format, and memory over a long run.
 
-Usage: python tools/bench_recorders.py [--long N] [--pace FPS] [--repeat K]
+Usage: python tools/bench_recorders.py [--long N [--sinks rrd,mcap,poses.csv] [--track [--size WxH]]
+                                        [--tracemalloc] [--pace FPS]] [--footer-cost N] [--repeat K]
 Tracks the bundled 90-frame scene once (timed: tracking + recorders gives the fps of a real run on one
 core), then writes its results through each recorder alone (the MCAP with each frame format) and through
 all three at once, each K times (the fastest is printed: CPU time on a shared machine is noisy). CPU
 ms/frame counts every thread of the process (rerun encodes and writes on its own threads), so on one core
 it is what the recorders take from tracking.
-With --long N, writes N frames (the 90 results cycled, renumbered) through all three and prints the
-resident memory (lowest and highest of samples every 10 frames) in twelve windows, its growth per frame
-(least-squares lines through the windows), the indexes that grow with the file, and how long the readers
-take over the long files.
---pace FPS spaces the writes as a tracker running at FPS would (memory used to grow with wall time).
+With --long N, writes N frames (the 90 results cycled, renumbered) through the --sinks (default all three;
+"none" measures the bench alone) and prints the resident memory: the lowest and highest of samples every 10
+frames in twelve windows, and its growth per frame, a least-squares line through the samples taken just
+after the sinks wrote their queues out (the .rrd's flushes, every 300th frame without one: the MCAP flushes
+every 30), from frame N/6 on (by then the .rrd's flush interval has reached its cap). Then the indexes that
+grow with the files, and how long the readers take over the long files.
+--track tracks a looped treadmill scene (one stride, which repeats seamlessly) frame by frame instead, so the
+tracker's own memory is in the figure too (--size of its frames). --tracemalloc also traces Python's
+allocations: the Python heap's growth per frame and the call sites that grew most. --pace FPS spaces the
+writes as a tracker running at FPS would (memory used to grow with wall time).
+--footer-cost N measures what rerun's footer holds per .rrd chunk until the file is closed (the one index
+that grows in memory with the run): the chunks per frame of the long run times this is its intrinsic growth.
 """
 
 from __future__ import annotations
@@ -24,6 +32,8 @@ import copy  # noqa: E402
 import resource  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+import tracemalloc  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
@@ -37,6 +47,7 @@ from recorders.rerun_sink import RerunRecorder  # noqa: E402
 from recorders.rrd_reader import complete_prefix  # noqa: E402
 from tracker.evaluation import track_scene  # noqa: E402
 from tracker.scene import SceneParams, render_scene  # noqa: E402
+from tracker.tracking import Tracker, TrackerParams  # noqa: E402
 
 MAKERS = {"rrd": RerunRecorder, "mcap": McapRecorder, "poses.csv": PosesRecorder}
 ALONE = {"rrd": RerunRecorder, "mcap": McapRecorder,
@@ -67,42 +78,97 @@ def frames_of(results, frames, n: int):
         yield r, frames[i % len(frames)]
 
 
-def write(rec, results, frames, n: int, meta: dict, pace: float = 0.0, every: int = 0,
-          marks: list[tuple[float, float]] | None = None) -> tuple[float, float]:
-    """Write n frames through `rec` (closing it); (wall s, CPU s), pauses excluded. The memory is sampled
-    every 10 frames; every `every` frames the window's lowest and highest sample are printed and appended
-    to `marks` (a single sample depends on where it falls between flushes: ±10 MB)."""
+def looped_treadmill(width: int, height: int, fps: float = 30.0) -> SceneParams:
+    """A treadmill scene of exactly one stride (the cadence rounded so a stride is a whole number of frames):
+    cycled, its frames walk on seamlessly."""
+    stride = round(SceneParams().stride_s * fps)
+    return SceneParams(width=width, height=height, fps=fps, n_frames=stride, cadence=120.0 * fps / stride)
+
+
+def tracked_live(scene, n: int) -> Iterator[tuple]:
+    """n (result, frame) pairs tracked now, frame by frame, from the scene's frames cycled."""
+    frames = scene.frames
+
+    def source():
+        for i in range(n):
+            yield frames[i % len(frames)]
+
+    for r in Tracker(scene.background, scene.params.fps, TrackerParams()).run(source()):
+        yield r, frames[r.index % len(frames)]
+
+
+class Memory:
+    """Resident memory (and Python's heap, when traced) over a run: samples every 10 frames in windows of
+    `every` frames (lowest and highest printed), and 'settled' samples taken just after the sinks wrote out
+    their queues, where they hold only what stays (the figure for growth)."""
+
+    def __init__(self, every: int, trace: bool) -> None:
+        self.every, self.trace = every, trace
+        self.window: list[float] = []
+        self.marks: list[tuple[float, float]] = []
+        self.settled: list[tuple[int, float, float]] = []  # (frames written, RSS MB, Python heap MB)
+        self.snapshots: list = []
+
+    def heap_mb(self) -> float:
+        return tracemalloc.get_traced_memory()[0] / 1e6 if self.trace else float("nan")
+
+    def sample(self, written: int, settled: bool, wall: float) -> None:
+        if settled:
+            self.settled.append((written, rss_mb(), self.heap_mb()))
+        if written % 10 == 0:
+            self.window.append(rss_mb())
+        if written % self.every == 0 and self.window:
+            low, high = min(self.window), max(self.window)
+            self.window.clear()
+            self.marks.append((low, high))
+            if self.trace and len(self.marks) in (2, 12):
+                self.snapshots.append(tracemalloc.take_snapshot())
+            print(f"  {written:6d} frames: {wall:7.1f} s written, memory {low:4.0f}–{high:4.0f} MB "
+                  f"(peak {peak_mb():4.0f})", flush=True)
+
+    def growth(self, start: int) -> str:
+        """KB/frame of the settled samples from frame `start` on (least squares), RSS and Python heap."""
+        s = np.array([m for m in self.settled if m[0] >= start])
+        if len(s) < 3:
+            return "too short to tell"
+        rss = np.polyfit(s[:, 0], s[:, 1], 1)[0] * 1e3
+        out = (f"{rss:.3f} KB/frame RSS over {len(s)} settled samples "
+               f"({s[:, 1].min():.0f}–{s[:, 1].max():.0f} MB)")
+        if self.trace:
+            out += f", {np.polyfit(s[:, 0], s[:, 2], 1)[0] * 1e3:.4f} KB/frame Python heap"
+        return out
+
+    def top_growth(self, k: int = 5) -> list[str]:
+        """The k call sites whose traced Python memory grew most between the 2nd and the last window."""
+        if len(self.snapshots) < 2:
+            return []
+        diffs = self.snapshots[-1].compare_to(self.snapshots[0], "lineno")[:k]
+        return [f"{d.size_diff / 1e3:+.1f} KB ({d.count_diff:+d} blocks) {d.traceback[0]}" for d in diffs]
+
+
+def write(rec, pairs, meta: dict, pace: float = 0.0, memory: Memory | None = None) -> tuple[float, float]:
+    """Write the (result, frame) `pairs` through `rec` (closing it); (wall s, CPU s), pauses excluded.
+    With `memory`, samples it as it goes (settled after every flush of a .rrd among the sinks)."""
     wall = cpu = 0.0
-    window: list[float] = []
+    sinks = rec.recorders if isinstance(rec, FanOut) else [rec]
+    rrd = next((s for s in sinks if isinstance(s, RerunRecorder)), None)
+    flushed = 0
     t0, c0 = time.perf_counter(), time.process_time()
     with rec:
         rec.begin(meta)
-        for r, f in frames_of(results, frames, n):
+        for r, f in pairs:
             rec.write(r, f)
             if pace:
                 wall += time.perf_counter() - t0
                 cpu += time.process_time() - c0
                 time.sleep(max(0.0, 1.0 / pace - (time.perf_counter() - t0)))
                 t0, c0 = time.perf_counter(), time.process_time()
-            if every and (r.index + 1) % 10 == 0:
-                window.append(rss_mb())
-            if every and (r.index + 1) % every == 0 and window:
-                low, high = min(window), max(window)
-                window.clear()
-                if marks is not None:
-                    marks.append((low, high))
-                print(f"  {r.index + 1:6d} frames: {wall + time.perf_counter() - t0:7.1f} s written, "
-                      f"memory {low:4.0f}–{high:4.0f} MB (peak {peak_mb():4.0f})", flush=True)
+            if memory is not None:
+                written = r.index + 1
+                settled = rrd._flushed > flushed if rrd is not None else written % 300 == 0  # noqa: SLF001
+                flushed = rrd._flushed if rrd is not None else 0  # noqa: SLF001
+                memory.sample(written, settled, wall + time.perf_counter() - t0)
     return wall + time.perf_counter() - t0, cpu + time.process_time() - c0
-
-
-def growth(marks: list[tuple[float, float]], step: int) -> str:
-    """KB/frame of the windows' lows and highs: least-squares lines through all windows but the first."""
-    if len(marks) < 3:
-        return "too short to tell"
-    at = step * np.arange(2, len(marks) + 1)
-    lows, highs = (np.polyfit(at, [m[k] for m in marks[1:]], 1)[0] * 1e3 for k in (0, 1))
-    return f"{lows:.2f} KB/frame (lows), {highs:.2f} KB/frame (highs)"
 
 
 def mcap_indexes(path: Path) -> str:
@@ -117,10 +183,97 @@ def mcap_indexes(path: Path) -> str:
     return f"{chunks} chunks, summary {(path.stat().st_size - data_end) / 1e6:.2f} MB"
 
 
+def footer_cost(results, scene, out: Path, n: int, every: int = 5) -> None:
+    """Resident memory per .rrd chunk, with rerun's footer and without (FileSink write_footer=False): n
+    frames through the .rrd sink flushing every `every` frames (~25 chunks a flush), RSS sampled after each
+    flush; the difference of the slopes is what each chunk's footer entry holds until close."""
+    import rerun as rr
+
+    real = rr.FileSink
+    slopes = {}
+    for footer in (True, False):
+        rr.FileSink = lambda path, footer=footer: real(path, write_footer=footer)  # the recorder's sink
+        try:
+            rec = RerunRecorder(out / f"footer_{footer}.rrd", flush_every=every)
+            marks = []
+            with rec:
+                rec.begin({"input": "bench", "fps": 30.0})
+                for r, f in frames_of(results, scene.frames, n):
+                    rec.write(r, f)
+                    if (r.index + 1) % (10 * every) == 0:
+                        marks.append((rec.chunks, rss_mb()))
+        finally:
+            rr.FileSink = real
+        m = np.array(marks[len(marks) // 4:])
+        slopes[footer] = np.polyfit(m[:, 0], m[:, 1], 1)[0] * 1e3
+        print(f"  .rrd {'with' if footer else 'without'} footer: {rec.chunks} chunks, "
+              f"{slopes[footer]:.3f} KB/chunk resident")
+    print(f"  footer entry: {slopes[True] - slopes[False]:.2f} KB/chunk held until close")
+
+
+def long_run(args, results, scene, out: Path) -> None:
+    """The --long run: memory over N frames through the --sinks, its growth, the indexes, the readers."""
+    n, step = args.long, max(1, args.long // 12)
+    kinds = [] if args.sinks == "none" else args.sinks.split(",")
+    unknown = set(kinds) - set(MAKERS)
+    if unknown:
+        raise SystemExit(f"--sinks: unknown {sorted(unknown)} (choose from {', '.join(MAKERS)}, or none)")
+    if args.track:
+        w, h = (int(v) for v in args.size.lower().split("x"))
+        scene = render_scene(looped_treadmill(w, h))
+        pairs = tracked_live(scene, n)
+        what = f"tracked live from a looped {w}×{h} treadmill stride ({len(scene.frames)} frames)"
+    else:
+        pairs = frames_of(results, scene.frames, n)
+        what = f"the {len(results)} results cycled"
+    paced = f", paced at {args.pace:g} fps" if args.pace else ""
+    traced = ", Python heap traced" if args.tracemalloc else ""
+    print(f"long run: {n} frames, {what}, through {', '.join(kinds) or 'no sink'}{paced}{traced}")
+    if args.tracemalloc:
+        tracemalloc.start()
+    start = rss_mb()
+    sink = FanOut(*(MAKERS[k](out / f"long.{k}") for k in kinds))
+    memory = Memory(step, args.tracemalloc)
+    wall, cpu = write(sink, pairs, {"input": "bench", "fps": 30.0}, args.pace, memory)
+    print(f"  memory growth from frame {n // 6} to {n}: {memory.growth(n // 6)}; before the run {start:.0f} "
+          f"MB, peak {peak_mb():.0f} MB with the close; {1000 * cpu / n:.2f} ms/frame CPU, {wall:.0f} s")
+    for line in memory.top_growth():
+        print(f"    Python heap grew {line}")
+    if args.tracemalloc:
+        tracemalloc.stop()
+    if not kinds:
+        return
+    sizes = {k: (out / f"long.{k}").stat().st_size for k in kinds}
+    print("  files: " + ", ".join(f"{k} {v / 1e6:.0f} MB ({v / n / 1024:.1f} KiB/frame)"
+                                  for k, v in sizes.items()))
+    indexes = []
+    if "rrd" in kinds:
+        _, messages, _ = complete_prefix(out / "long.rrd")
+        indexes.append(f"rrd {messages} messages ({messages / n:.3f} a frame: chunks, each with an entry in "
+                       f"the footer's manifest, held in memory until close)")
+    if "mcap" in kinds:
+        indexes.append(f"mcap {mcap_indexes(out / 'long.mcap')}")
+    print("  indexes: " + "; ".join(indexes))
+    for k in ("rrd", "mcap"):
+        if k in kinds:
+            t0 = time.perf_counter()
+            table, _ = read_recording(out / f"long.{k}")
+            field = read_field(out / f"long.{k}", "sigma", table["frame"][len(table["frame"]) // 2])
+            print(f"  read back {k}: {len(table['frame'])} frames' table and one σ field "
+                  f"({field.dtype}) in {time.perf_counter() - t0:.1f} s")
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--long", type=int, default=0, help="frames of the long run (18000 = 10 min at 30 fps)")
+    ap.add_argument("--sinks", default="rrd,mcap,poses.csv",
+                    help="recorders of the long run (comma-separated; none: the bench alone)")
+    ap.add_argument("--track", action="store_true", help="the long run tracks a looped scene frame by frame")
+    ap.add_argument("--size", default="256x240", help="frame size of the --track scene (WxH)")
+    ap.add_argument("--tracemalloc", action="store_true", help="trace the long run's Python allocations")
     ap.add_argument("--pace", type=float, default=0.0, help="space the long run's writes to this frame rate")
+    ap.add_argument("--footer-cost", type=int, default=0, metavar="N",
+                    help="memory per .rrd chunk with and without rerun's footer (N frames, flushed every 5)")
     ap.add_argument("--repeat", type=int, default=3,
                     help="write each recorder this many times, print the fastest (shared machines are noisy)")
     args = ap.parse_args()
@@ -134,42 +287,25 @@ def main() -> None:
         out = Path(tmp)
         def fastest(make_sink) -> tuple[float, float]:
             """(wall s, CPU s) of the fastest of `repeat` writes of the run (each a new recorder)."""
-            return min((write(make_sink(), results, scene.frames, n, meta) for _ in range(args.repeat)),
-                       key=lambda wc: wc[1])
+            return min((write(make_sink(), frames_of(results, scene.frames, n), meta)
+                        for _ in range(args.repeat)), key=lambda wc: wc[1])
 
-        for fmt, make in ALONE.items():
-            path = out / f"one.{fmt.replace(' ', '_')}"
-            wall, cpu = fastest(lambda make=make, path=path: make(path))
-            print(f"{fmt:>10}: {path.stat().st_size / n / 1024:7.1f} KiB/frame, "
-                  f"{1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
-        wall, cpu = fastest(lambda: FanOut(*(make(out / f"all.{fmt}") for fmt, make in MAKERS.items())))
-        print(f" all three: {1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
-        both = track_ms + 1000 * cpu / n
-        print(f"tracking {track_ms:.1f} ms/frame CPU (this scene, once) + all three recorders: "
-              f"{both:.1f} ms/frame, {1000 / both:.0f} fps on one core")
+        if args.repeat > 0:
+            for fmt, make in ALONE.items():
+                path = out / f"one.{fmt.replace(' ', '_')}"
+                wall, cpu = fastest(lambda make=make, path=path: make(path))
+                print(f"{fmt:>10}: {path.stat().st_size / n / 1024:7.1f} KiB/frame, "
+                      f"{1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
+            wall, cpu = fastest(lambda: FanOut(*(make(out / f"all.{fmt}") for fmt, make in MAKERS.items())))
+            print(f" all three: {1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
+            both = track_ms + 1000 * cpu / n
+            print(f"tracking {track_ms:.1f} ms/frame CPU (this scene, once) + all three recorders: "
+                  f"{both:.1f} ms/frame, {1000 / both:.0f} fps on one core")
+        if args.footer_cost:
+            print(f"footer cost: {args.footer_cost} frames through the .rrd sink, flushed every 5")
+            footer_cost(results, scene, out, args.footer_cost)
         if args.long:
-            step = max(1, args.long // 12)
-            print(f"long run: {args.long} frames through all three"
-                  + (f", paced at {args.pace:g} fps" if args.pace else ""))
-            start = rss_mb()
-            sink = FanOut(*(make(out / f"long.{fmt}") for fmt, make in MAKERS.items()))
-            marks: list[tuple[float, float]] = []
-            wall, cpu = write(sink, results, scene.frames, args.long, meta, args.pace, step, marks)
-            print(f"  memory growth from frame {2 * step} to {args.long}: {growth(marks, step)} (before the "
-                  f"run {start:.0f} MB, peak {peak_mb():.0f} MB with the close); "
-                  f"{1000 * cpu / args.long:.2f} ms/frame CPU, {wall:.0f} s")
-            sizes = {fmt: (out / f"long.{fmt}").stat().st_size for fmt in MAKERS}
-            print("  files: " + ", ".join(f"{k} {v / 1e6:.0f} MB ({v / args.long / 1024:.1f} KiB/frame)"
-                                          for k, v in sizes.items()))
-            _, messages, _ = complete_prefix(out / "long.rrd")
-            print(f"  indexes: rrd {messages} messages (chunks, each with an entry in the footer's manifest, "
-                  f"held in memory until close); mcap {mcap_indexes(out / 'long.mcap')}")
-            for fmt in ("rrd", "mcap"):
-                t0 = time.perf_counter()
-                table, _ = read_recording(out / f"long.{fmt}")
-                field = read_field(out / f"long.{fmt}", "sigma", args.long // 2)
-                print(f"  read back {fmt}: {len(table['frame'])} frames' table and one σ field "
-                      f"({field.dtype}) in {time.perf_counter() - t0:.1f} s")
+            long_run(args, results, scene, out)
 
 
 if __name__ == "__main__":
