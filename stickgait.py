@@ -234,8 +234,10 @@ def status_summary(counts: Counter) -> str:
 def cmd_track(args: argparse.Namespace) -> int:
     source, background = open_input(args)
     init = read_init(args.init, source.scale) if args.init else None
+    if not args.length_cost >= 0:
+        raise InputError(None, f"--length-cost must be 0 or more, not {args.length_cost}")
     params = TrackerParams(front=front_end_params(args), field=args.field, predictor=args.predictor,
-                           leg_plausibility=args.leg_plausibility)
+                           leg_plausibility=args.leg_plausibility, length_cost=args.length_cost)
     name = args.name or args.input.stem
     formats = tuple(f for f in FORMATS if not getattr(args, f"no_{f}"))
     if not formats:
@@ -461,6 +463,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="potential the DP minimises: Eq. 3.4 (default) or Eq. 3.3")
     p.add_argument("--predictor", choices=("adaptive", "fixed", "none"), default="adaptive",
                    help="angle predictor: the paper's adaptive LMS (default), fixed a=(2,-1), or none")
+    p.add_argument("--length-cost", type=float, default=0.0, metavar="W",
+                   help="cost of a stick leaving its held length, per px, × W × the low-confidence potential "
+                        "(default 0: off; 1 removes the hip/knee bias on rendered scenes)")
     p.add_argument("--direction", choices=("auto", "right", "left"), default="auto",
                    help="walking direction (default: found from the motion)")
     p.add_argument("--leg-plausibility", action=argparse.BooleanOptionalAction, default=True,

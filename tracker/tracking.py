@@ -29,6 +29,7 @@ from .head import HeadTracker
 from .leg_continuity import continuity, exchange_frame, fork_frame
 from .leg_identity import ANGLE_SWAP, NODE_SWAP, swap_result_legs
 from .leg_separation import leg_mean_on, refit_lost_leg
+from .length_cost import with_length_costs
 from .limb_support import shank_potentials
 from .person_identity import PersonPrior
 from .predictor import make_predictor
@@ -43,6 +44,7 @@ STATUSES = ("ok", "low_confidence", "lost")
 SEARCH_RADIUS = np.array([0.0, 0.02, 0.035, 0.035, 0.05, 0.05, 0.025, 0.035, 0.035, 0.05, 0.05])
 LEG_ANGLES = {"a": (6, 8), "b": (7, 9)}  # α indices of each leg's thigh and shank
 LEG_NODES = {"a": (7, 9), "b": (8, 10)}
+FAR_NODES = tuple(range(1, figure.N_NODES))  # every stick, by its far node
 ARM_ANGLES = {"a": (1, 3), "b": (2, 4)}
 PRIOR_RADII = 1.0  # a node of the person is within this many search radii of its constant-velocity prediction
 
@@ -56,7 +58,12 @@ class TrackerParams:
     predictor: str = "adaptive"  # "adaptive" (the paper), "fixed" (a = 2, −1), "none" (last figure)
     search_scale: float = 1.0  # multiplies SEARCH_RADIUS
     poor_fit_widening: float = 1.5  # search areas grow by this after a low-confidence frame
-    length_tolerance: float = 0.1  # sticks may differ this much from the held lengths
+    length_tolerance: float = 0.1  # sticks may differ this much from the held lengths …
+    # … and, with length_cost > 0, at a cost per px of length_cost × low_energy (tracker/length_cost.py):
+    # the held lengths then place the joints the skeleton cannot (the hip above its fork, a straight
+    # knee). Off by default: on rendered scenes it removes the hips' and knees' bias (clean knee MAE
+    # 3.9–4.45° → 3.6–3.9°), but held at Winter's proportions the dog-walker clip's legs fit worse
+    length_cost: float = 0.0
     calibration_s: float = 1.0  # the person's height is the tallest silhouette over this first stretch
     spacing: float = 1.5  # px between energy samples along a stick
     prior_weight: float = 0.02  # cost at the search-area edge of leaving the prediction, × mean stick length
@@ -316,14 +323,14 @@ class FigureTracker:
         cons = self._constraints(alpha_hat)
         unary = self._plausible(prior_costs(areas, predicted, radii, weight), areas, predicted)
         # the retry below searches the same areas: same stick tables
-        fit = solve(potential, areas, cons, unary=unary, **self.guard, stick_cache=tables)
+        fit = solve(potential, areas, cons, unary=unary, **self._costs(areas), stick_cache=tables)
         if not np.isfinite(fit.energy):  # the prediction was off: anatomy alone bounds the angles
             cons = self._constraints()
-            fit = solve(potential, areas, cons, unary=unary, **self.guard, stick_cache=tables)
+            fit = solve(potential, areas, cons, unary=unary, **self._costs(areas), stick_cache=tables)
         if np.isfinite(fit.energy) and step > 1:
             fine = [SearchArea.around(n, int(step) - 1, 1.0) for n in fit.nodes]
             fine_unary = self._plausible(prior_costs(fine, predicted, radii, weight), fine, predicted)
-            refined = solve(potential, fine, cons, unary=fine_unary, **self.guard, stick_cache=tables)
+            refined = solve(potential, fine, cons, unary=fine_unary, **self._costs(fine), stick_cache=tables)
             if refined.energy <= fit.energy:
                 fit = DPResult(refined.nodes, refined.energy, refined.stick_energy, fit.tables, fit.index)
         return fit, areas, cons
@@ -341,6 +348,17 @@ class FigureTracker:
                                                       self.height)
         self.guard = {"stick_potentials": shanks,  # for dp.solve
                       "stick_costs": shank_orientation_costs(self.lengths) if on else None}
+
+    def _costs(self, areas: list[SearchArea]) -> dict:
+        """self.guard with every stick's length cost added to its stick costs: per px off the held length,
+        length_cost × the mean potential of a barely confident fit (low_energy), so a stick's length changes
+        only where the image fits it better than that (Gaussian field only: the squared one has no such
+        scale). Not in the joint re-fit of the legs (_fit_legs): where both legs lie on one limb, a knee
+        must be free to move along it, away from the other; held to its length it is pushed sideways
+        instead, and the thighs never come close enough to be seen crossing."""
+        per_px = self.params.length_cost * self.params.low_energy if self.params.field == "gaussian" else 0.0
+        return {**self.guard, "stick_costs": with_length_costs(areas, self.lengths, per_px, FAR_NODES,
+                                                               self.guard["stick_costs"])}
 
     def _plausible(self, unary: list, areas: list[SearchArea], predicted: np.ndarray) -> list:
         """unary plus the cost of an ankle higher than walking lifts it (gait_plausibility), when on."""
