@@ -149,6 +149,20 @@ def test_the_shanks_field_is_the_potential_plus_lambda_f_on_the_silhouette_below
 TARGET = 6.0  # degrees: issue #3's hip/knee MAE bound for a scene with nuisances (4° for a clean one)
 
 
+def with_white_dog(scene, i: int) -> np.ndarray:
+    """Frame i of a scene with a white blob (0.32 × 0.12 body heights) at shank height 0.12 heights
+    behind the feet, drawn behind the person."""
+    h = scene.params.body_px
+    frame = scene.frames[i].copy()
+    m = np.zeros(frame.shape[:2], np.uint8)
+    cx = float(np.mean(scene.nodes[i, [9, 10], 0])) - 0.12 * h
+    cv2.ellipse(m, (int(cx), int(scene.params.ground_y - 0.09 * h)), (int(0.16 * h), int(0.06 * h)), 0, 0,
+                360, 255, -1)
+    m[scene.masks[i]] = 0  # behind the person
+    frame[m > 0] = DOG
+    return frame
+
+
 @pytest.fixture(scope="module")
 def scene_and_clean():
     scene = render_scene(SceneParams(n_frames=45))
@@ -175,17 +189,7 @@ def test_a_white_dog_inside_the_silhouette_keeps_the_shanks_with_the_cost(scene_
     plausibility terms are off (with them on, the default, this scene measured 6.2° and 2 swaps with the
     cost, 17 swaps without: the dog behind the shank makes the true shank's foreground look thick)."""
     scene, clean, _ = scene_and_clean
-    h = scene.params.body_px
-    frames = []
-    for i, frame in enumerate(scene.frames):
-        frame = frame.copy()
-        m = np.zeros(frame.shape[:2], np.uint8)
-        cx = float(np.mean(scene.nodes[i, [9, 10], 0])) - 0.12 * h
-        cv2.ellipse(m, (int(cx), int(scene.params.ground_y - 0.09 * h)), (int(0.16 * h), int(0.06 * h)), 0, 0,
-                    360, 255, -1)
-        m[scene.masks[i]] = 0  # behind the person
-        frame[m > 0] = DOG
-        frames.append(frame)
+    frames = [with_white_dog(scene, i) for i in range(len(scene.frames))]
 
     def accuracy(on: bool):
         params = TrackerParams(front=FrontEndParams(colour_cut=False), appearance_cost=on,
@@ -333,18 +337,10 @@ def dog_frames(n: int = 24):
     from tracker.frontend import FrontEnd
 
     scene = render_scene(SceneParams(n_frames=n, distractors=True))
-    h = scene.params.body_px
     front = FrontEnd(scene.background, FrontEndParams(colour_cut=False))
     out = []
-    for i, frame in enumerate(scene.frames):
-        frame = frame.copy()
-        m = np.zeros(frame.shape[:2], np.uint8)
-        cx = float(np.mean(scene.nodes[i, [9, 10], 0])) - 0.12 * h
-        cv2.ellipse(m, (int(cx), int(scene.params.ground_y - 0.09 * h)), (int(0.16 * h), int(0.06 * h)), 0, 0,
-                    360, 255, -1)
-        m[scene.masks[i]] = 0
-        frame[m > 0] = DOG
-        r = front.process(frame)
+    for i in range(len(scene.frames)):
+        r = front.process(with_white_dog(scene, i))
         out.append((r.ycc, r.silhouette, r.others))
     return scene, out
 

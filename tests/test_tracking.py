@@ -52,18 +52,23 @@ def test_direction_is_found_from_the_motion():
     assert {r.direction for r in results} == {-1}
 
 
+def track_noting_drop(tracker: Tracker, frames) -> tuple[list, int | None]:
+    """(every result, the number of frames after which one walking direction was left)."""
+    results, dropped = [], None
+    for i, frame in enumerate(frames):
+        results += tracker.step(frame)
+        if dropped is None and len(tracker.hyps) == 1:
+            dropped = i + 1
+    return results + tracker.finish(), dropped
+
+
 def test_direction_settled_early_is_the_full_trials_answer():
     """Once one direction has led over the second half of half a second, the other is no longer
     tracked: on a scene walking to −x it is dropped that early, −1 is kept, and the run is the full
     trial's, frame for frame."""
     scene = render_scene(SceneParams(n_frames=36, direction=-1, start_phase=0.25))
     tracker = Tracker(scene.background, scene.params.fps)
-    early, dropped = [], None
-    for i, frame in enumerate(scene.frames):
-        early += tracker.step(frame)
-        if dropped is None and len(tracker.hyps) == 1:
-            dropped = i + 1
-    early += tracker.finish()
+    early, dropped = track_noting_drop(tracker, scene.frames)
     assert dropped == tracker.settled < round(TrackerParams().direction_trial_s * scene.params.fps)
     full = track_scene(scene, TrackerParams(direction_settled_s=2.0))
     assert {r.direction for r in early} == {r.direction for r in full} == {-1}

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import shared_data
+from test_tracking import track_noting_drop
 
 from tracker.scene import SceneParams, render_scene
 from tracker.sources import estimate_background, open_source
@@ -52,12 +53,7 @@ def test_a_walk_across_the_view_settles_the_trial_by_its_travel():
     and every result walks to −x."""
     scene = render_scene(SceneParams(n_frames=30, direction=-1, mode="overground"))
     tracker = Tracker(scene.background, scene.params.fps)
-    results, dropped = [], None
-    for i, frame in enumerate(scene.frames):
-        results += tracker.step(frame)
-        if dropped is None and len(tracker.hyps) == 1:
-            dropped = i + 1
-    results += tracker.finish()
+    results, dropped = track_noting_drop(tracker, scene.frames)
     assert dropped == tracker.settled
     assert len(results) == 30 and {r.direction for r in results} == {-1}
 
