@@ -417,8 +417,9 @@ class FigureTracker:
     def _recover_lost_leg(self, potential: np.ndarray, front: FrontEndResult,
                           nodes: np.ndarray) -> np.ndarray:
         """One leg lying off the silhouette while the other is fitted well (each leg's mean potential
-        against low_energy): the prediction, not the silhouette, put it there, so it is searched again
-        anywhere in reach of the hip, within anatomy alone (leg_separation.refit_lost_leg)."""
+        against low_energy), its knee on the other leg's limb: the prediction, not the silhouette, put it
+        there, so it is searched again anywhere in reach of the hip, within anatomy alone
+        (leg_separation.refit_lost_leg). The frame's energy and status stay the main fit's."""
         if self.params.field != "gaussian":
             return nodes
         cons = self._constraints()
