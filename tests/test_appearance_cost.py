@@ -274,13 +274,22 @@ def bits(a: np.ndarray) -> bytes:
     return np.ascontiguousarray(a).tobytes()
 
 
-def test_bins_by_shifts_equal_bin_index():
+def test_bins_by_shifts_equal_the_division_formula():
+    """bin_index takes uint8 pixels by shifts: the same bins as q = v · n // 256 per channel."""
+    from tracker.leg_appearance import BINS
+
+    def by_division(px: np.ndarray) -> np.ndarray:
+        q = [px[..., c].astype(np.int32) * n // 256 for c, n in enumerate(BINS)]
+        return (q[0] * BINS[1] + q[1]) * BINS[2] + q[2]
+
     rng = np.random.default_rng(0)
     every = np.zeros((3 * 256, 3), np.uint8)  # every value of every channel, the others 0
     for c in range(3):
         every[c * 256:(c + 1) * 256, c] = np.arange(256)
-    for px in (every, rng.integers(0, 256, (100000, 3)).astype(np.uint8), np.zeros((0, 3), np.uint8)):
-        assert np.array_equal(ac.bins_of(px), bin_index(px))
+    for px in (every, rng.integers(0, 256, (100000, 3)).astype(np.uint8), np.zeros((0, 3), np.uint8),
+               rng.integers(0, 256, (7, 5, 3)).astype(np.uint8)):
+        assert np.array_equal(bin_index(px), by_division(px))
+    assert np.array_equal(bin_index(every.astype(np.int64)), by_division(every))  # not uint8: the formula
 
 
 TIE = ((2 * 32 + 5) * 32 + 5, (2 * 32 + 20) * 32 + 20, (2 * 32 + 21) * 32 + 20)  # bins (Y, Cr, Cb) 2,5,5 …
@@ -294,13 +303,13 @@ def test_typical_level_equals_the_models_full_sort(monkeypatch):
     from tracker.leg_appearance import ColourModel
 
     fallbacks = []
-    typical = ColourModel.typical
+    full_sort = ColourModel._typical_by_full_sort
 
     def counted(self, mass=0.9):
         fallbacks.append(1)
-        return typical(self, mass)
+        return full_sort(self, mass)
 
-    monkeypatch.setattr(ColourModel, "typical", counted)
+    monkeypatch.setattr(ColourModel, "_typical_by_full_sort", counted)
     rng = np.random.default_rng(3)
     models = []
     for trial in range(300):
@@ -323,10 +332,10 @@ def test_typical_level_equals_the_models_full_sort(monkeypatch):
         models.append(m)
     decided = 0
     for m in models:
-        want = typical(m, 0.9)
+        want = full_sort(m, 0.9)
         m._typical = None
         before = len(fallbacks)
-        assert ac.typical_level(m) == want
+        assert m.typical(0.9) == want
         decided += len(fallbacks) == before
     assert decided >= 300 and len(fallbacks) == len(models) - decided >= 2
 

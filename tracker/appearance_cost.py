@@ -25,16 +25,7 @@ import cv2
 import numpy as np
 
 from .body import ANKLE_HEIGHT
-from .leg_appearance import (
-    BINS,
-    CUT_FROM,
-    MIN_PIXELS,
-    ColourModel,
-    LegAppearance,
-    bin_index,
-    thigh_cores,
-    window,
-)
+from .leg_appearance import CUT_FROM, MIN_PIXELS, LegAppearance, bin_index, thigh_cores, window
 from .limb_support import LIMB_HALF_WIDTH
 from .person_identity import FOOT_LENGTH, PersonPrior
 
@@ -71,19 +62,10 @@ def mid_thigh_row(nodes: np.ndarray) -> float:
     return float(nodes[6, 1] + CUT_FROM * max(min(nodes[7, 1], nodes[8, 1]) - nodes[6, 1], 0.0))
 
 
-def cost_field(f_bins: np.ndarray, ycc: np.ndarray, silhouette: np.ndarray, top: float) -> np.ndarray:
-    """float32 f (per bin: f_bins) of every silhouette pixel from row `top` down, 0 elsewhere."""
-    out = np.zeros(silhouette.shape, np.float32)
-    found = cost_box(f_bins, ycc, silhouette, top)
-    if found is not None:
-        out[found[1]] = found[0]
-    return out
-
-
 def cost_box(f_bins: np.ndarray, ycc: np.ndarray, silhouette: np.ndarray,
              top: float) -> tuple[np.ndarray, tuple[slice, slice]] | None:
-    """`cost_field` inside the bounding box of the silhouette from row `top` down (0 outside it), and
-    that box; None when there is no silhouette there."""
+    """(float32 f of every silhouette pixel from row `top` down, per bin f_bins, 0 elsewhere, inside the
+    bounding box of that silhouette (0 outside it), the box); None when there is no silhouette there."""
     sil = np.asarray(silhouette, bool)
     r0 = min(max(0, int(np.ceil(top))), sil.shape[0])
     x, y, w, h = cv2.boundingRect(np.ascontiguousarray(sil[r0:]).view(np.uint8))
@@ -92,7 +74,7 @@ def cost_box(f_bins: np.ndarray, ycc: np.ndarray, silhouette: np.ndarray,
     box = (slice(r0 + y, r0 + y + h), slice(x, x + w))
     inside = sil[box]
     out = np.zeros(inside.shape, np.float32)
-    out[inside] = f_bins[bins_of(ycc[box][inside])]
+    out[inside] = f_bins[bin_index(ycc[box][inside])]
     return out, box
 
 
@@ -183,45 +165,6 @@ def leftover_box(nodes: np.ndarray, height: float, direction: int, silhouette: n
     return cv2.erode(rest, np.ones((3, 3), np.uint8)) > 0, box
 
 
-def bins_of(pixels: np.ndarray) -> np.ndarray:
-    """leg_appearance.bin_index of (n, 3) uint8 YCrCb pixels by shifts: BINS are powers of two, so
-    v · n // 256 is v >> (8 − log2 n), the same integers in fewer passes."""
-    shifts = [8 - int(n).bit_length() + 1 for n in BINS]
-    if [1 << (8 - s) for s in shifts] != list(BINS) or pixels.dtype != np.uint8:
-        return bin_index(pixels)
-    p = pixels.astype(np.int32)
-    p >>= np.array(shifts, np.int32)
-    return (p[:, 0] * BINS[1] + p[:, 1]) * BINS[2] + p[:, 2]
-
-
-# Relative margin by which the cumulated mass must clear `mass` for typical_level to decide by itself: the
-# float sums of ≤ 8192 counts, in any order, are within ~2e-12 of the exact ones.
-MASS_MARGIN = 1e-9
-
-
-def typical_level(model: ColourModel, mass: float = 0.9) -> float:
-    """model.typical(mass) from the bins the model has seen only (the others add exactly nothing to the
-    cumulated mass, so the level where it reaches `mass` is among the seen bins, sorted alone). Bins of
-    equal density may come in another order than the model's full sort, which moves the sums by rounding
-    only: the answer is the density of the group of equal densities within which the exact sum reaches
-    `mass`, taken here when the sums clear `mass` by MASS_MARGIN before and after that group, and left to
-    the model's own computation otherwise."""
-    d = model.density()
-    seen = np.flatnonzero(model.counts > 0)
-    seen = seen[np.argsort(d[seen])[::-1]]
-    ds = d[seen]
-    cum = np.cumsum(model.counts[seen]) / max(model.total, 1e-9)
-    i = int(np.searchsorted(cum, mass))
-    if i >= ds.size:
-        return model.typical(mass)
-    group = ds == ds[i]  # (a contiguous run: ds is sorted)
-    first, last = int(np.argmax(group)), ds.size - 1 - int(np.argmax(group[::-1]))
-    before = cum[first - 1] if first else 0.0
-    if before < mass * (1 - MASS_MARGIN) and cum[last] >= mass * (1 + MASS_MARGIN):
-        return float(ds[i])
-    return model.typical(mass)
-
-
 class AppearanceCost:
     """Colour models of one tracking hypothesis and the shanks' cost fields they give."""
 
@@ -275,13 +218,13 @@ class AppearanceCost:
         core = (cores[y:y + h, x:x + w] > 0) & (silhouette[y:y + h, x:x + w] != 0)
         person = self.models.person
         if core.any():
-            person.add(bins_of(ycc[y:y + h, x:x + w][core]))
+            person.add(bin_index(ycc[y:y + h, x:x + w][core]))
         if person.total < MIN_PIXELS * height * height:
             return  # (as leg_appearance: what is typical of the person needs a model of the person)
         found = leftover_box(nodes, height, direction, silhouette, others)
         if found is None or not found[0].any():
             return  # nothing left over: the other's model stays as it is (the person's density is not needed)
-        bins = bins_of(ycc[found[1]][found[0]])
-        bins = bins[person.density()[bins] < typical_level(person)]
+        bins = bin_index(ycc[found[1]][found[0]])
+        bins = bins[person.density()[bins] < person.typical()]
         if bins.size:
             self.models.other.add(bins)

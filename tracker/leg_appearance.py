@@ -57,10 +57,25 @@ def window(priors: list[PersonPrior], shape: tuple[int, int], top: float) -> tup
             slice(max(0, int(np.floor(x0))), min(shape[1], int(np.ceil(x1)) + 1)))
 
 
+# BINS are powers of two: v · n // 256 is v >> (8 − log2 n), the same integers in fewer passes
+_SHIFTS = np.array([9 - int(n).bit_length() for n in BINS], np.int32)
+_BY_SHIFTS = all(1 << (8 - int(s)) == n for s, n in zip(_SHIFTS, BINS, strict=True))
+
+
 def bin_index(ycc: np.ndarray) -> np.ndarray:
-    """Flat histogram bin of each YCrCb pixel (…, 3) uint8."""
+    """Flat histogram bin of each YCrCb pixel (…, 3) uint8: (q_Y · n_Cr + q_Cr) · n_Cb + q_Cb with
+    q = v · n // 256 per channel."""
+    if _BY_SHIFTS and ycc.dtype == np.uint8:
+        q = ycc.astype(np.int32)
+        q >>= _SHIFTS
+        return (q[..., 0] * BINS[1] + q[..., 1]) * BINS[2] + q[..., 2]
     q = [ycc[..., c].astype(np.int32) * n // 256 for c, n in enumerate(BINS)]
     return (q[0] * BINS[1] + q[1]) * BINS[2] + q[2]
+
+
+# Relative margin by which the cumulated mass must clear `mass` for ColourModel.typical to decide among the
+# seen bins: the float sums of ≤ 8192 counts, in any order, are within ~2e-12 of the exact ones.
+MASS_MARGIN = 1e-9
 
 
 class ColourModel:
@@ -96,12 +111,39 @@ class ColourModel:
     def typical(self, mass: float = 0.9) -> float:
         """The density above which this much of the model's own pixels lie: colours below it are not
         typical of the model."""
-        d = self.density()
         if self._typical is None or self._typical[0] != mass:
-            order = np.argsort(d)[::-1]
-            cum = np.cumsum(self.counts[order]) / max(self.total, 1e-9)
-            self._typical = (mass, float(d[order[min(int(np.searchsorted(cum, mass)), d.size - 1)]]))
+            level = self._typical_among_seen(mass)
+            self._typical = (mass, self._typical_by_full_sort(mass) if level is None else level)
         return self._typical[1]
+
+    def _typical_by_full_sort(self, mass: float) -> float:
+        """`typical` from every bin sorted by density (the definition)."""
+        d = self.density()
+        order = np.argsort(d)[::-1]
+        cum = np.cumsum(self.counts[order]) / max(self.total, 1e-9)
+        return float(d[order[min(int(np.searchsorted(cum, mass)), d.size - 1)]])
+
+    def _typical_among_seen(self, mass: float) -> float | None:
+        """`typical` from the bins the model has seen only (the others add exactly nothing to the cumulated
+        mass, so the level where it reaches `mass` is among the seen bins, sorted alone). Bins of equal
+        density may come in another order than the full sort's, which moves the sums by rounding only:
+        the answer is the density of the group of equal densities within which the exact sum reaches
+        `mass`, taken when the sums clear `mass` by MASS_MARGIN before and after that group; None (the full
+        sort decides) otherwise."""
+        d = self.density()
+        seen = np.flatnonzero(self.counts > 0)
+        seen = seen[np.argsort(d[seen])[::-1]]
+        ds = d[seen]
+        cum = np.cumsum(self.counts[seen]) / max(self.total, 1e-9)
+        i = int(np.searchsorted(cum, mass))
+        if i >= ds.size:
+            return None
+        group = ds == ds[i]  # (a contiguous run: ds is sorted)
+        first, last = int(np.argmax(group)), ds.size - 1 - int(np.argmax(group[::-1]))
+        before = cum[first - 1] if first else 0.0
+        if before < mass * (1 - MASS_MARGIN) and cum[last] >= mass * (1 + MASS_MARGIN):
+            return float(ds[i])
+        return None
 
 
 def thigh_cores(prior: PersonPrior, shape: tuple[int, int]) -> np.ndarray:
