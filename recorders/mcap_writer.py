@@ -30,6 +30,16 @@ MESSAGE_FIELDS = 2 + 4 + 8 + 8  # the record length counts the fields after it, 
 ZSTD_LEVEL = 3  # zstandard.compress's default; 1 or below is slower here, and 3× larger (a 512 KiB window)
 
 
+def widen_span(span: Any, first: bool, log_time: int) -> None:
+    """Widen the message_start_time … message_end_time of a chunk or the file's statistics to log_time
+    (first: the span's first message sets both)."""
+    if first:
+        span.message_start_time = span.message_end_time = log_time
+    elif log_time < span.message_start_time:
+        span.message_start_time = log_time
+    elif log_time > span.message_end_time:
+        span.message_end_time = log_time
+
 class Payload:
     """Message data written straight into the chunk: `nbytes` of it, by `write_into(uint8 array)`."""
 
@@ -107,12 +117,7 @@ class ChunkBuffer:
 
     def add_message(self, channel_id: int, sequence: int, log_time: int, publish_time: int,
                     data: bytes | Payload) -> None:
-        if self.num_messages == 0:
-            self.message_start_time = self.message_end_time = log_time
-        elif log_time < self.message_start_time:
-            self.message_start_time = log_time
-        elif log_time > self.message_end_time:
-            self.message_end_time = log_time
+        widen_span(self, self.num_messages == 0, log_time)
         index = self.message_indices.get(channel_id)
         if index is None:
             index = self.message_indices[channel_id] = []
@@ -198,12 +203,7 @@ class ChunkWriter(Writer):
                     sequence: int = 0) -> None:
         """As Writer.add_message; `data` may be a Payload (written straight into the chunk)."""
         stats = self._stats
-        if stats.message_count == 0:
-            stats.message_start_time = stats.message_end_time = log_time
-        elif log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        elif log_time > stats.message_end_time:
-            stats.message_end_time = log_time
+        widen_span(stats, stats.message_count == 0, log_time)
         stats.channel_message_counts[channel_id] += 1
         stats.message_count += 1
         lanes = self._lanes  # the lane of the channel (ChunkLanes), inline: this runs ~50 times a frame
