@@ -1,22 +1,32 @@
 """Tracking accuracy on rendered scenes driven by the real mocap motion, and the paper's two ablations.
 
-Usage: python tools/accuracy.py [--frames N] [--seed S]
-Prints one table per question: the scene variants with the default tracker, then Gaussian (Eq. 3.4)
-vs squared (Eq. 3.3) potential and adaptive predictor vs none (search around the last figure).
+Usage: python tools/accuracy.py [--frames N] [--seed S | --seeds S …] [--jobs J] [--no-ablations]
+                                [--set NAME=VALUE …]
+Prints one table per question and seed: the scene variants with the default tracker (or the one --set
+gives, e.g. --set predictor=none), then Gaussian (Eq. 3.4) vs squared (Eq. 3.3) potential and adaptive
+predictor vs none (search around the last figure) and fixed. Each table ends with its summary against
+issue #3's targets: rows meeting them (hip and knee MAE ≤ 4° on the clean, right-to-left and
+overground rows, ≤ 6° on the nuisance rows, no swaps), rows with the median leg-node error ≤ 3 px,
+total swaps and the mean of the four MAEs; with several seeds, the same over all of them.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import dataclasses
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import cv2
 
-from tracker.evaluation import HEADER, evaluate, track_scene
+from tracker.evaluation import ANGLES, HEADER, Accuracy, evaluate, track_scene
 from tracker.scene import NUISANCES, SceneParams, all_nuisances, render_scene
 from tracker.tracking import TrackerParams
+
+CLEAN_ROWS = ("clean", "right-to-left", "overground")  # held to the clean target
+CLEAN_MAE, NUISANCE_MAE, LEG_MEDIAN_PX = 4.0, 6.0, 3.0
 
 
 def variants(base: SceneParams) -> dict[str, SceneParams]:
@@ -30,36 +40,88 @@ def variants(base: SceneParams) -> dict[str, SceneParams]:
     return out
 
 
-def print_table(title: str, rows: list[tuple[str, list[str]]]) -> None:
-    widths = [max(len(h), *(len(r[1][i]) for r in rows)) for i, h in enumerate(HEADER)]
-    name_w = max(len("scene"), *(len(r[0]) for r in rows))
+def meets(name: str, acc: Accuracy) -> bool:
+    """Whether one row meets issue #3's angle and swap targets."""
+    limit = CLEAN_MAE if name in CLEAN_ROWS else NUISANCE_MAE
+    return max(acc.mae[k] for k in ANGLES) <= limit and acc.swaps == 0
+
+
+def summary(rows: list[tuple[str, Accuracy]]) -> str:
+    n = len(rows)
+    ok = sum(meets(name, a) for name, a in rows)
+    legs = sum(a.leg_median <= LEG_MEDIAN_PX for _, a in rows)
+    mae = sum(a.mae[k] for _, a in rows for k in ANGLES) / (len(ANGLES) * n)
+    return (f"rows meeting the targets {ok}/{n}; leg median ≤ {LEG_MEDIAN_PX:g} px {legs}/{n}; "
+            f"swaps {sum(a.swaps for _, a in rows)}; mean MAE {mae:.2f}°")
+
+
+def print_table(title: str, rows: list[tuple[str, Accuracy]]) -> None:
+    cells = [(name, a.row()) for name, a in rows]
+    widths = [max(len(h), *(len(r[1][i]) for r in cells)) for i, h in enumerate(HEADER)]
+    name_w = max(len("scene"), *(len(r[0]) for r in cells))
     print(f"\n## {title}")
     print(" | ".join(["scene".ljust(name_w)] + [h.rjust(w) for h, w in zip(HEADER, widths, strict=True)]))
-    for name, cells in rows:
-        print(" | ".join([name.ljust(name_w)] + [c.rjust(w) for c, w in zip(cells, widths, strict=True)]))
+    for name, row in cells:
+        print(" | ".join([name.ljust(name_w)] + [c.rjust(w) for c, w in zip(row, widths, strict=True)]))
+    print(summary(rows))
     sys.stdout.flush()
 
 
+def _score(job: tuple[SceneParams, TrackerParams]) -> Accuracy:
+    cv2.setNumThreads(1)
+    scene = render_scene(job[0])
+    return evaluate(track_scene(scene, job[1]), scene)
+
+
+def overrides(items: list[str]) -> dict:
+    """--set NAME=VALUE pairs as TrackerParams fields (values as Python literals, else strings)."""
+    names = {f.name for f in dataclasses.fields(TrackerParams)}
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or name not in names:
+            sys.exit(f"accuracy.py: error: --set {item!r}: expected NAME=VALUE, NAME a TrackerParams field")
+        try:
+            out[name] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            out[name] = value
+    return out
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=90)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, nargs="+", help="several seeds (overrides --seed)")
+    ap.add_argument("--jobs", type=int, default=1, help="scenes tracked at once, one process each")
+    ap.add_argument("--no-ablations", action="store_true", help="only the (default or --set) tracker")
+    ap.add_argument("--set", dest="params", action="append", default=[], metavar="NAME=VALUE",
+                    help="a TrackerParams field for every table, e.g. predictor=none or length_cost=1")
     args = ap.parse_args()
-    cv2.setNumThreads(1)
-    base = SceneParams(n_frames=args.frames, seed=args.seed)
-    scenes = {name: render_scene(p) for name, p in variants(base).items()}
-    t0, n = time.perf_counter(), 0
-    rows = []
-    for name, scene in scenes.items():
-        rows.append((name, evaluate(track_scene(scene), scene).row()))
-        n += len(scene.frames)
-    print_table(f"default tracker (Eq. 3.4, adaptive predictor), {args.frames} frames, 256x240", rows)
-    print(f"({n} frames in {time.perf_counter() - t0:.1f} s)")
-    for title, params in (("squared potential (Eq. 3.3)", TrackerParams(field="squared")),
-                          ("no predictor (search around the last figure)", TrackerParams(predictor="none")),
-                          ("fixed predictor a = (2, -1)", TrackerParams(predictor="fixed"))):
-        rows = [(name, evaluate(track_scene(scene, params), scene).row()) for name, scene in scenes.items()]
-        print_table(f"ablation: {title}", rows)
+    params = TrackerParams(**overrides(args.params))
+    seeds = args.seeds or [args.seed]
+    scenes = {(s, name): p for s in seeds
+              for name, p in variants(SceneParams(n_frames=args.frames, seed=s)).items()}
+    tables = [(f"{'tracker ' + ' '.join(args.params) if args.params else 'default tracker'} "
+               f"(Eq. 3.4, adaptive predictor unless set), {args.frames} frames, 256x240", params)]
+    if not args.no_ablations:
+        tables += [(f"ablation: {title}", dataclasses.replace(params, **change)) for title, change in (
+            ("squared potential (Eq. 3.3)", {"field": "squared"}),
+            ("no predictor (search around the last figure)", {"predictor": "none"}),
+            ("fixed predictor a = (2, -1)", {"predictor": "fixed"}))]
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        for title, tp in tables:
+            t0 = time.perf_counter()
+            scores = list(pool.map(_score, [(p, tp) for p in scenes.values()]))
+            by_seed: dict[int, list] = {}
+            for (s, name), acc in zip(scenes, scores, strict=True):
+                by_seed.setdefault(s, []).append((name, acc))
+            for s, rows in by_seed.items():
+                print_table(f"{title}, seed {s}", rows)
+            if len(by_seed) > 1:
+                every = [r for rows in by_seed.values() for r in rows]
+                print(f"seeds {' '.join(map(str, by_seed))}: {summary(every)}")
+            print(f"({args.frames * len(scenes)} frames in {time.perf_counter() - t0:.1f} s)")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
-"""The dog-walker clip tracked from several start frames, the shanks' colour cost (appearance_cost) on
-and off: one run of a 54-frame clip decides little (a different first figure can change every later
-fit), so each setting is scored over the starts 0 … N−1, against tests/data/dogwalker_truth.csv.
+"""The dog-walker clip tracked from several start frames: one run of a 54-frame clip decides little (a
+different first figure can change every later fit), so a setting is scored over the starts 0 … N−1,
+against tests/data/dogwalker_truth.csv. By default the shanks' colour cost (appearance_cost) off and on;
+with --set, the tracker those fields give.
 
 Usage: OMP_NUM_THREADS=1 python tools/real_clip_starts.py [--clip DIR] [--starts N] [--no-leg-plausibility]
+                                                          [--set NAME=VALUE …]
 Prints per start and setting: the walking direction found, frames ok, knee flexion mean |tracked −
 annotated| on the annotated frames, median knee and ankle errors (px); then the means over the starts.
 """
@@ -10,6 +12,8 @@ annotated| on the annotated frames, median knee and ankle errors (px); then the 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import sys
 from pathlib import Path
 
 import cv2
@@ -19,6 +23,9 @@ from tracker.annotated_truth import LEG_SWAP, node_errors, read_truth
 from tracker.figure import angles_from_nodes, clinical_angles
 from tracker.sources import estimate_background, open_source
 from tracker.tracking import Tracker, TrackerParams
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from accuracy import overrides  # noqa: E402  (a sibling script)
 
 ROOT = Path(__file__).resolve().parents[1]
 CLIP = ROOT.parent / "shared" / "data" / "weizmann_dogwalker"
@@ -47,8 +54,10 @@ def score(frames: list[np.ndarray], background: np.ndarray, truth: dict, start: 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--clip", type=Path, default=CLIP)
-    ap.add_argument("--starts", type=int, default=8)
+    ap.add_argument("--starts", type=int, default=9)
     ap.add_argument("--no-leg-plausibility", action="store_true")
+    ap.add_argument("--set", dest="params", action="append", default=[], metavar="NAME=VALUE",
+                    help="track with these TrackerParams fields only, e.g. predictor=none")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     if not args.clip.is_dir():
@@ -57,22 +66,25 @@ def main() -> None:
     background = estimate_background(source)
     frames = [f for _, f in source]
     truth = read_truth(TRUTH)
-    print("start | colour cost | direction | ok | knee flexion MAE ° | knee median px | ankle median px")
+    base = TrackerParams(leg_plausibility=not args.no_leg_plausibility)
+    settings = {" ".join(args.params): dataclasses.replace(base, **overrides(args.params))} if args.params \
+        else {f"colour cost {'on' if on else 'off'}": dataclasses.replace(base, appearance_cost=on)
+              for on in (False, True)}
+    print("setting | start | direction | ok | knee flexion MAE ° | knee median px | ankle median px")
     means = {}
-    for on in (False, True):
-        params = TrackerParams(appearance_cost=on, leg_plausibility=not args.no_leg_plausibility)
+    for name, params in settings.items():
         rows = []
         for start in range(args.starts):
             rows.append(score(frames, background, truth, start, params))
             d, ok, knee, kpx, apx = rows[-1]
-            print(f"{start:5d} | {'on' if on else 'off':>11} | {d:+9d} | {ok:.2f} | {knee:18.1f} | "
-                  f"{kpx:14.1f} | {apx:15.1f}", flush=True)
-        means[on] = np.array(rows)
-    for on, r in means.items():
+            print(f"{name} | {start:5d} | {d:+9d} | {ok:.2f} | {knee:18.1f} | {kpx:14.1f} | {apx:15.1f}",
+                  flush=True)
+        means[name] = np.array(rows)
+    for name, r in means.items():
         right = int((r[:, 0] == 1).sum())
-        print(f"colour cost {'on ' if on else 'off'}: walking direction right in {right} of {len(r)} "
-              f"starts; means: ok {r[:, 1].mean():.2f}, knee flexion MAE {r[:, 2].mean():.1f}°, "
-              f"knee {r[:, 3].mean():.1f} px, ankle {r[:, 4].mean():.1f} px")
+        ok, knee, kpx, apx = r[:, 1:].mean(axis=0)
+        print(f"{name}: walking direction right in {right} of {len(r)} starts; means: ok {ok:.3f}, "
+              f"knee flexion MAE {knee:.1f}°, knee {kpx:.1f} px, ankle {apx:.1f} px")
 
 
 if __name__ == "__main__":
