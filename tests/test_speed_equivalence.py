@@ -293,3 +293,41 @@ def test_shared_tables_and_snapshots_track_as_separate_deep_copies(monkeypatch):
     for a, b in zip(fast, plain, strict=True):
         assert np.array_equal(a.nodes, b.nodes, equal_nan=True) and a.direction == b.direction
         assert a.energy == b.energy or (np.isnan(a.energy) and np.isnan(b.energy))
+
+
+def _bilinear_per_corner(potential: np.ndarray, x: np.ndarray, y: np.ndarray, outside: float) -> np.ndarray:
+    """Bilinear sampling read corner by corner, each corner checked against the image on its own."""
+    h, w = potential.shape
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = x - x0, y - y0
+    c, r = x0.astype(np.int64), y0.astype(np.int64)
+
+    def pixel(rows, cols):
+        inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+        vals = potential[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)].astype(np.float64)
+        return np.where(inside, vals, outside)
+
+    top = (1.0 - fx) * pixel(r, c) + fx * pixel(r, c + 1)
+    bot = (1.0 - fx) * pixel(r + 1, c) + fx * pixel(r + 1, c + 1)
+    return (1.0 - fy) * top + fy * bot
+
+
+@pytest.mark.parametrize("where", ["inside", "edges", "anywhere"])
+def test_bilinear_one_gather_equals_per_corner_reads(where):
+    """The four corners read in one gather (and without bounds checks when every sample is inside) give
+    the per-corner reads' values bit for bit, inside, on the last row and column and beyond the image."""
+    from tracker.stick_energy import bilinear
+
+    rng = np.random.default_rng({"inside": 1, "edges": 2, "anywhere": 3}[where])
+    potential = rng.random((40, 50)).astype(np.float32)
+    for _ in range(200):
+        shape = (int(rng.integers(1, 30)),) if rng.random() < 0.7 else (3, int(rng.integers(1, 9)))
+        if where == "inside":  # every corner inside: the unchecked path
+            x, y = rng.uniform(0, 48.999, shape), rng.uniform(0, 38.999, shape)
+        elif where == "edges":  # on and around the last pixel centres and the first
+            x = rng.choice([-1.0, -0.5, 0.0, 0.25, 48.0, 48.5, 49.0, 49.5, 50.0], shape)
+            y = rng.choice([-1.0, -0.5, 0.0, 0.25, 38.0, 38.5, 39.0, 39.5, 40.0], shape)
+        else:
+            x, y = rng.uniform(-20, 70, shape), rng.uniform(-20, 60, shape)
+        got, want = bilinear(potential, x, y, 0.75), _bilinear_per_corner(potential, x, y, 0.75)
+        assert got.shape == want.shape and np.array_equal(_bits(got), _bits(want))

@@ -36,24 +36,30 @@ def sample_fractions(n: int) -> np.ndarray:
     return (np.arange(n) + 0.5) / n
 
 
-def _pixels(potential: np.ndarray, rows: np.ndarray, cols: np.ndarray, outside: float) -> np.ndarray:
-    """P[rows, cols] in float64 (integer index arrays of one shape), ``outside`` beyond the image."""
-    h, w = potential.shape
-    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-    vals = potential[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)].astype(np.float64)
-    return np.where(inside, vals, outside)
-
-
 def bilinear(potential: np.ndarray, x: np.ndarray, y: np.ndarray, outside: float) -> np.ndarray:
-    """P at real positions (x, y), bilinear between pixel centres, the image extended by ``outside``."""
+    """P at real positions (x, y), bilinear between pixel centres, the image extended by ``outside``.
+
+    The four corner pixels of every position are read in one gather (float64; ``outside`` beyond the
+    image) and combined as (1 − fy)·[(1 − fx)·P00 + fx·P01] + fy·[(1 − fx)·P10 + fx·P11].
+    """
     x0 = np.floor(x)
     y0 = np.floor(y)
     fx = x - x0
     fy = y - y0
     c = x0.astype(np.int64)
     r = y0.astype(np.int64)
-    top = (1.0 - fx) * _pixels(potential, r, c, outside) + fx * _pixels(potential, r, c + 1, outside)
-    bot = (1.0 - fx) * _pixels(potential, r + 1, c, outside) + fx * _pixels(potential, r + 1, c + 1, outside)
+    h, w = potential.shape
+    if r.size and 0 <= min(r.min(), c.min()) and r.max() < h - 1 and c.max() < w - 1:  # all inside
+        flat = (r * w + c)[None] + np.array([0, 1, w, w + 1])[(slice(None),) + (None,) * r.ndim]
+        p00, p01, p10, p11 = potential.ravel().take(flat).astype(np.float64)
+    else:
+        rows = np.array([r, r, r + 1, r + 1])
+        cols = np.array([c, c + 1, c, c + 1])
+        inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+        vals = potential[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)].astype(np.float64)
+        p00, p01, p10, p11 = np.where(inside, vals, outside)
+    top = (1.0 - fx) * p00 + fx * p01
+    bot = (1.0 - fx) * p10 + fx * p11
     return (1.0 - fy) * top + fy * bot
 
 
