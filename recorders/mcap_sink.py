@@ -4,9 +4,10 @@ Images use Foxglove's well-known protobuf schemas (frame RawImage bgr8, or Compr
 mono8 and fields 32FC1 RawImage, sticks ImageAnnotations, log Log); figure, angles, status, energy and DP
 tables are JSON channels carrying `frame`. log_time = start + frame·1e9/fps, sequence = frame. zstd chunks,
 built in place (mcap_writer.ChunkWriter: images copied straight into the chunk, their protobuf bytes put
-together around them; the stick annotations' bytes made in one numpy pass); separate_images=True puts the
-images in chunks of their own. The writer's chunk indexes (for the summary written at close) wait in a
-temporary file: memory stays flat.
+together around them; the stick annotations' bytes made in one numpy pass; zstd level 2, each full chunk
+compressed on a worker thread while the next fills); separate_images=True puts the images in chunks of their
+own. The writer's chunk indexes (for the summary written at close) wait in a temporary file: memory stays
+flat (but for the second chunk buffer the background compression needs, ~10 MB).
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ from .mcap_writer import ChunkWriter, Payload, ProtoBytesField, varint
 CAMERA = "camera"  # frame_id of every image and annotation
 FRAME_FORMATS = ("raw", "png", "jpeg")
 STICK_COLOURS = {names.STICK_PREDICTED: (1.0, 0.78, 0.0), names.STICK_FITTED: (0.0, 0.86, 1.0)}
+ANGLE_TOPICS = [f"/angles/{name}" for name in names.ANGLE_NAMES]
+DP_TOPICS = [names.dp(k) for k in range(len(figure.NODE_NAMES))]
 JSON_SCHEMAS: dict[str, dict[str, Any]] = {
     "stickgait.Figure": {"frame": "integer", "time_s": "number", "direction": "integer",
                          "nodes": "array", "predicted": ["array", "null"], "vector": "array",
@@ -73,7 +76,7 @@ def exact(a: np.ndarray) -> list[float | str]:
     a = np.asarray(a, dtype=float).ravel()
     values = a.tolist()
     for k in np.flatnonzero(~np.isfinite(a)).tolist():
-        values[k] = str(a[k])
+        values[k] = str(values[k])  # a Python float's str, as numpy's: "inf", "-inf", "nan"
     return values
 
 
@@ -211,14 +214,16 @@ class McapRecorder(Recorder):
     """Writes `<path>` (.mcap): protobuf images, JSON records, a metadata record; flushed every N frames."""
 
     def __init__(self, path: str | Path, flush_every: int = 30, frame_format: str = "raw",
-                 jpeg_quality: int = 90, chunk_size: int = 8 << 20, separate_images: bool = False) -> None:
+                 jpeg_quality: int = 90, chunk_size: int = 8 << 20, separate_images: bool = False,
+                 background: bool = True) -> None:
         """frame_format: "raw" (RawImage bgr8/mono8, lossless, zstd in the chunk: ~3× cheaper than PNG),
         "png" (lossless CompressedImage) or "jpeg" (lossy, `jpeg_quality`). chunk_size is uncompressed
         bytes: ~10 frames a chunk (a read_field decompresses one); flush() also closes a chunk every
         `flush_every` frames, what a killed run keeps. Chunk indexes wait in a temporary file.
         separate_images=True: images in chunks of their own, so the table is read without decompressing
         them (a 10-minute run's table: 45 s instead of 300 s), but damage in an image chunk then shows
-        only when that image is read (off by default: `inspect` and `report` say the file is damaged)."""
+        only when that image is read (off by default: `inspect` and `report` say the file is damaged).
+        background=False compresses each chunk on the calling thread (mcap_writer.ChunkWriter)."""
         if frame_format not in FRAME_FORMATS:
             raise ValueError(f"frame_format must be one of {FRAME_FORMATS}, got {frame_format!r}")
         self.path = Path(path)
@@ -228,7 +233,7 @@ class McapRecorder(Recorder):
         self.separate_images = separate_images
         self.jpeg_quality = jpeg_quality
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self.writer = ChunkWriter(self._file, chunk_size=chunk_size)
+        self.writer = ChunkWriter(self._file, chunk_size=chunk_size, background=background)
         self.chunk_indexes = pack_chunk_indexes(self.writer)
         self.writer.start(profile="", library="stickgait")
         self._channels: dict[str, int] = {}
@@ -272,7 +277,9 @@ class McapRecorder(Recorder):
         """A JSON record; the payload holds plain values (base.floats / number / exact) or float64 arrays
         (f64: NaN / inf written as null, as base.floats does). orjson writes the same shortest round-trip
         numbers as json, ~20× faster (the DP tables are ~600 floats a frame: json took ~1 ms)."""
-        cid = self._channel(topic, schema)
+        cid = self._channels.get(topic)
+        if cid is None:
+            cid = self._channel(topic, schema)
         data = orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY)
         self.writer.add_message(cid, log_time=ns, data=data, publish_time=ns, sequence=payload["frame"])
 
@@ -289,6 +296,7 @@ class McapRecorder(Recorder):
     # -------------------------------------------------------------- frames
 
     def write(self, result: FrameResult, frame: np.ndarray) -> None:
+        self.writer.poll()  # the chunk compressed in the background meanwhile goes to the file
         ns, i, front = self.log_time(result), result.index, result.front
         image = self._frame_image(ns, frame)
         self._proto(names.FRAME, image, i, ns, RawImage if isinstance(image, Payload) else None)
@@ -329,20 +337,19 @@ class McapRecorder(Recorder):
             ap = np.asarray(r.alpha_predicted, dtype=float)
             predicted = floats(np.concatenate([ap, figure.clinical_angles(ap)]))
         fitted = floats(np.concatenate([r.alpha, r.clinical]))
-        for name, f, p in zip(names.ANGLE_NAMES, fitted, predicted, strict=True):
-            self._json(f"/angles/{name}", "stickgait.Angle", {**base, "fitted": f, "predicted": p}, ns)
+        for topic, f, p in zip(ANGLE_TOPICS, fitted, predicted, strict=True):
+            self._json(topic, "stickgait.Angle", {**base, "fitted": f, "predicted": p}, ns)
         self._json(names.STATUS, "stickgait.Status", {
             **base, "status": r.status, "code": names.status_code(r.status),
             "head_score": None if r.head_score is None else number(r.head_score),
             "flags": jsonable(r.flags)}, ns)
         self._json(names.ENERGY, "stickgait.Energy", {
             **base, "energy": number(r.energy), "stick_energy": f64(r.stick_energy)}, ns)
-        for k, (area, table) in enumerate(zip(r.areas or [], r.tables or [], strict=False)):
-            table = np.asarray(table, dtype=float)
-            flat = np.ascontiguousarray(table.ravel())
-            self._json(names.dp(k), "stickgait.DPTable", {
-                **base, "origin": f64(area.origin), "step": float(area.step),
-                "shape": [int(n) for n in area.shape], "table_shape": list(table.shape),
+        for topic, area, table in zip(DP_TOPICS, r.areas or [], r.tables or [], strict=False):
+            flat = np.asarray(table, dtype=np.float64).ravel()
+            self._json(topic, "stickgait.DPTable", {
+                **base, "origin": [float(v) for v in area.origin], "step": float(area.step),
+                "shape": [int(n) for n in area.shape], "table_shape": list(np.shape(table)),
                 "table": flat if np.isfinite(flat).all() else exact(flat)}, ns)
 
     def close(self) -> None:

@@ -1,5 +1,6 @@
 """An mcap Writer whose chunks are built in place: one reused buffer that images are copied (or converted)
-straight into, one reused zstd context, and ISA-L's CRC-32.
+straight into, one reused zstd context, and ISA-L's CRC-32; a full chunk is compressed on a worker thread
+while the next one fills (the main thread, which the tracker waits for, only copies the records in).
 
 mcap 1.6's Writer builds every message record in a BytesIO (a frame's ~0.8 MB of images copied three
 times, into fresh pages: about half the sink's CPU went to page faults), makes a new zstd context per chunk
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -27,7 +29,10 @@ except ImportError:  # pragma: no cover - isal has no wheel for this platform
 
 MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log and publish time
 MESSAGE_FIELDS = 2 + 4 + 8 + 8  # the record length counts the fields after it, then the data
-ZSTD_LEVEL = 3  # zstandard.compress's default; 1 or below is slower here, and 3× larger (a 512 KiB window)
+# With the chunk-sized window (ChunkWriter): level 2 compresses the bench's chunks 1.35× faster than level 3
+# (zstandard's default; ~0.23 ms a frame) for 7 % more bytes; level 1 is 1.13× faster again but 18 % larger
+# (tools/bench_recorders.py --zstd); tuning level 3 (min_match 6) gained only 4 %.
+ZSTD_LEVEL = 2
 
 
 def widen_span(span: Any, first: bool, log_time: int) -> None:
@@ -160,9 +165,21 @@ class ChunkLanes:
     channels go into both (identical repeats are allowed): each chunk read alone knows its channels."""
 
     def __init__(self, chunk_size: int) -> None:
-        self.records = ChunkBuffer(1 << 20)
-        self.separate = ChunkBuffer(chunk_size + chunk_size // 4)
+        # Both as large as a chunk grows (numpy leaves the pages untouched until written): growing the
+        # records' lane from 1 MB by doubling copied 15 MB into fresh pages per file.
+        self.capacity = chunk_size + chunk_size // 4
+        self.records = ChunkBuffer(self.capacity)
+        self.separate = ChunkBuffer(self.capacity)
         self.separated: set[int] = set()
+        self._spares: dict[str, ChunkBuffer] = {}
+
+    def swap(self, chunk: ChunkBuffer) -> None:
+        """Give `chunk`'s lane its spare buffer (made when first needed), and keep `chunk` as the next spare:
+        `chunk` is being compressed, and is written and reset before this lane swaps again."""
+        lane = "records" if chunk is self.records else "separate"
+        spare = self._spares.get(lane) or ChunkBuffer(self.capacity)
+        self._spares[lane] = chunk
+        setattr(self, lane, spare)
 
     def add_record(self, record: Any) -> None:
         self.records.add_record(record)
@@ -178,9 +195,15 @@ class ChunkLanes:
 class ChunkWriter(Writer):
     """mcap.writer.Writer (zstd chunks) with chunks built in place (ChunkBuffer), `Payload` message data
     written straight into them, one zstd context for every chunk and a fast CRC-32; the messages of channels
-    given to `separate()` go to chunks of their own (ChunkLanes)."""
+    given to `separate()` go to chunks of their own (ChunkLanes).
 
-    def __init__(self, output: Any, chunk_size: int = 8 << 20, level: int = ZSTD_LEVEL) -> None:
+    background=True compresses a finished chunk on a worker thread (zstd lets go of the GIL: ~0.8 ms a
+    frame off the main thread, tools/bench_recorders.py) while its lane fills a second buffer; at most one
+    chunk is in flight, written in order when done (`poll()`, called once a frame), before the next one goes,
+    or at finish(). A killed run can so lose the chunk in flight too (written a frame after it closed)."""
+
+    def __init__(self, output: Any, chunk_size: int = 8 << 20, level: int = ZSTD_LEVEL,
+                 background: bool = True) -> None:
         super().__init__(output, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         for name in ("chunk_builder", "statistics", "record_builder", "stream", "chunk_indices"):
             if not hasattr(self, f"_Writer__{name}"):
@@ -191,9 +214,12 @@ class ChunkWriter(Writer):
         self._chunk_size = chunk_size
         # A window as large as the chunk: every earlier frame in it can be matched (the background repeats);
         # level 3's own window (2 MiB, ~2 frames at 256×240) left chunks ~25 % larger and slower.
-        window = min(max((chunk_size - 1).bit_length(), 10), 27)
+        window = self._zstd_window = min(max((chunk_size - 1).bit_length(), 10), 27)
         params = zstandard.ZstdCompressionParameters.from_level(level, window_log=window)
         self._zstd = zstandard.ZstdCompressor(compression_params=params)
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="mcap-zstd") if background else None
+        self._inflight: tuple[ChunkBuffer, Future] | None = None
+        self._finishing = False
 
     def separate(self, channel_id: int) -> None:
         """Put the messages of `channel_id` in chunks of their own (with the other separated channels')."""
@@ -213,19 +239,58 @@ class ChunkWriter(Writer):
             self._write_chunk(chunk)
 
     def _Writer__finalize_chunk(self) -> None:  # noqa: N802 - overrides Writer's private method
-        """Write the chunks being built (the records' first: a killed run keeps its table)."""
+        """Write the chunks being built (the records' first: a killed run keeps its table); at finish(), wait
+        for them to be written."""
         self._write_chunk(self._lanes.records)
         self._write_chunk(self._lanes.separate)
+        if self._finishing:
+            self.drain()
+
+    def finish(self) -> None:
+        """Write the last chunks, then the summary (Writer.finish); stop the worker."""
+        self._finishing = True
+        try:
+            super().finish()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown()
+
+    def poll(self) -> None:
+        """Write the chunk in flight if it is compressed by now."""
+        if self._inflight is not None and self._inflight[1].done():
+            self.drain()
+
+    def _compress(self, data: memoryview) -> tuple[bytes, int]:
+        return self._zstd.compress(data), crc32(data)
 
     def _write_chunk(self, chunk: ChunkBuffer) -> None:
-        """Compress and write `chunk`, then its message indexes; remember its chunk index."""
+        """Compress and write `chunk` (in the background: its lane gets the spare buffer meanwhile)."""
         if chunk.num_messages == 0:
             return
+        self.drain()  # one chunk in flight at a time: chunks are written in order
         self._Writer__statistics.chunk_count += 1
+        if self._pool is None:
+            self._write_compressed(chunk, *self._compress(chunk.view()))
+            return
+        self._inflight = (chunk, self._pool.submit(self._compress, chunk.view()))
+        self._lanes.swap(chunk)
+
+    def drain(self) -> None:
+        """Wait for the chunk in flight, if any, and write it (and flush the stream, for a killed run)."""
+        if self._inflight is None:
+            return
+        chunk, future = self._inflight
+        compressed, crc = future.result()  # interrupted here, the chunk is still in flight for finish()
+        self._inflight = None
+        self._write_compressed(chunk, compressed, crc)
+        self._Writer__stream.flush()
+
+    def _write_compressed(self, chunk: ChunkBuffer, compressed: bytes, crc: int) -> None:
+        """Write `chunk` as its compressed bytes, then its message indexes; remember its chunk index; reset
+        it."""
         data = chunk.view()
-        compressed = self._zstd.compress(data)
         record = Chunk(compression="zstd", data=compressed, message_start_time=chunk.message_start_time,
-                       message_end_time=chunk.message_end_time, uncompressed_crc=crc32(data),
+                       message_end_time=chunk.message_end_time, uncompressed_crc=crc,
                        uncompressed_size=len(data))
         builder, stream = self._Writer__record_builder, self._Writer__stream
         self._Writer__flush()

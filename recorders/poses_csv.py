@@ -28,7 +28,7 @@ def pose_row(result: FrameResult, scale: float = 1.0) -> list[str]:
     result's, in 9 digits: read back, it is that float32 exactly (as in .mcap and .rrd)."""
     values = np.concatenate([[result.energy], input_pixels(result.nodes.ravel(), scale), result.alpha,
                              result.clinical])
-    text = [f"{v:.9g}" for v in values.astype(np.float32)]
+    text = [f"{v:.9g}" for v in values.astype(np.float32).tolist()]  # Python floats format ~1.4× faster
     return [str(result.index), f"{result.time_s:.6f}", result.status, *text]
 
 
