@@ -3,14 +3,16 @@
 The frame is stored as JPEG and the float fields as float16 (for viewing; the MCAP keeps full precision).
 Timelines: `frame` (sequence) and `video_time` (duration). Rows are queued and sent as one chunk per entity
 (rerun_columns; images written in place into one buffer per entity and chunk): every `flush_every` frames when
-given, else after as much video as is already in the file (1, 2, 4, 8 s…), at most `flush_seconds`; an
-image entity whose queued rows reach `chunk_bytes` is sent on its own in between. Every chunk's footer entry
-stays in memory until close (2.4-3.3 KB, tools/bench_recorders.py --footer-cost), the one part of the sink's
-memory that grows with the run: at 0.17 chunks a frame (10-s flushes of 25 entities, 4 MB image chunks) ~0.4
-KB a frame, 7 MB in 10 minutes (--long: everything else stays flat). The angles are 4 entities of many series
-(names.ANGLE_GROUPS) to keep the chunks few. Image chunks stay at 4 MB: 8 MB would cut a quarter of the
-chunks (~2 MB in 10 minutes) but queue 16 MB more rows (the peak rose ~80 MB when tried). A killed run loses
-at most half its video, and at most `flush_seconds` of it (the .mcap, flushed every second, keeps more).
+given, else after as much video as is already in the file (1, 2, 4, 8, 16 s…), at most `flush_seconds` (30);
+between flushes, an image entity whose queued rows reach `chunk_bytes` (6 MB) is sent on its own, one a frame.
+Every chunk's footer entry stays in memory until close (~3.2 KB, tools/bench_recorders.py --footer-cost), the
+one part of the sink's memory that grows with the run (--long: everything else stays flat), so chunks are
+few: ~0.09 a frame (10-s flushes and 4 MB image chunks, sent together when full, made 0.17; 6 MB images are
+~0.06 a frame, the 25 entities' flushes ~0.03). Measured over 36,000 frames (.rrd alone): resident growth
+0.33 → 0.12 KB a frame, the peak +6 MB; one 16-24 MB budget for all image entities (chunks up to ~11 MB)
+made 0.06-0.08 chunks a frame with 60-s flushes but raised the peak ~55 MB. The angles are 4 entities of
+many series (names.ANGLE_GROUPS). A killed run loses at most half its video, and at most
+`flush_seconds` of it (the .mcap, flushed every second, keeps more).
 """
 
 from __future__ import annotations
@@ -127,8 +129,8 @@ def jpeg(frame: np.ndarray, quality: int) -> bytes:
 class RerunRecorder(Recorder):
     """Logs to `<path>` (.rrd) through its own RecordingStream; `close()` flushes and finishes the file."""
 
-    def __init__(self, path: str | Path, flush_every: int | None = None, flush_seconds: float = 10.0,
-                 chunk_bytes: int = 4 << 20, jpeg_quality: int = 90, recording_id: str | None = None,
+    def __init__(self, path: str | Path, flush_every: int | None = None, flush_seconds: float = 30.0,
+                 chunk_bytes: int = 6 << 20, jpeg_quality: int = 90, recording_id: str | None = None,
                  serve: tuple[int, int] | None = None, connect: str | None = None,
                  live_every: int = 3) -> None:
         """flush_every=N: write the file every N frames instead of the doubling schedule capped at
@@ -257,9 +259,15 @@ class RerunRecorder(Recorder):
         if self._queued >= self.flush_interval():
             self.flush()
         else:
-            big = [e for e in names.IMAGES if self.pending.nbytes(e) >= self.chunk_bytes]
-            if big:
-                self.chunks += self.pending.send(self.rec, big)
+            self._send_full()
+
+    def _send_full(self) -> None:
+        """Send, of the image entities whose queued rows reach `chunk_bytes`, the one that queued most (one a
+        frame: the σ and potential fields, which fill at the same pace, would otherwise go out together and be
+        in the sink's hands at once)."""
+        full = [e for e in names.IMAGES if self.pending.nbytes(e) >= self.chunk_bytes]
+        if full:
+            self.chunks += self.pending.send(self.rec, [max(full, key=self.pending.nbytes)])
 
     def _image_row(self, entity: str, archetype: type, build, i: int, t: float, image: np.ndarray,
                    dtype: type | None = None) -> np.ndarray:
@@ -270,7 +278,9 @@ class RerunRecorder(Recorder):
         dtype = np.dtype(dtype or image.dtype)
         self._one_format(entity, archetype, image.shape, dtype)
         row_bytes = image.size * dtype.itemsize
-        row = self.pending.add_row(entity, build, i, t, row_bytes, max(self.chunk_bytes, row_bytes))
+        # room for chunk_bytes and the rows an entity may queue beyond it while others go first (one a frame)
+        room = max(self.chunk_bytes, row_bytes) + len(names.IMAGES) * row_bytes
+        row = self.pending.add_row(entity, build, i, t, row_bytes, room)
         row = row.view(dtype).reshape(image.shape)
         if self.live is not None:
             self.live_pending.add(entity, build, i, t, row)

@@ -284,11 +284,15 @@ def chunk_frames(path: Path, entity: str) -> list[list[int]]:
 
 def test_rrd_rows_go_out_after_as_much_video_as_the_file_holds(run, tmp_path):
     """Without flush_every a flush comes after 1 s of video, then after as many frames as the file holds
-    (so a killed run keeps ≥ half of them), at most `flush_seconds` apart; between flushes an image entity
-    goes out on its own when its rows reach `chunk_bytes`. Here fps 4 (first flush after 4 frames), the cap
-    2 s = 8 frames, and chunk_bytes = 3 σ images (6 masks): 28 frames give flushes after frames 4, 8, 16, 24
-    and the close."""
+    (so a killed run keeps ≥ half of them), at most `flush_seconds` apart; between flushes, of the image
+    entities whose rows reach `chunk_bytes` the one that queued most goes out on its own, one a frame (the
+    first of names.IMAGES on a tie). Here fps 4 (first flush after 4 frames), the cap 2 s = 8 frames, and
+    chunk_bytes = 3 σ images (σ and potential one a frame each, the masks half, the JPEG frame < 1/10):
+    28 frames give flushes after frames 4, 8, 16, 24 and the close; e.g. after frame 10 σ and potential
+    both hold 3 (σ goes), after 11 potential 4, after 13 σ, silhouette and skeleton 3 each (the
+    silhouette goes), after 14 σ 4 and skeleton 3.5 (σ goes: the skeleton waits for the flush)."""
     from recorders import names
+    from recorders.rerun_sink import jpeg
 
     scene, results, _ = run
     n, sigma = 28, results[0].front.sigma.astype(np.float16).nbytes
@@ -299,17 +303,21 @@ def test_rrd_rows_go_out_after_as_much_video_as_the_file_holds(run, tmp_path):
         for r, f in pairs:
             rec.write(r, f)
     assert_rerun_cli_accepts(path)
+    assert max(len(jpeg(f, 90)) for _, f in pairs) < sigma / 10  # small enough not to move a send
     spans = [list(range(a, b)) for a, b in ((0, 4), (4, 8), (8, 16), (16, 24), (24, 28))]
     for entity in (names.STATUS, names.STICK_FITTED, names.angle_group("knee_flex_a"), names.dp(9),
-                   names.FRAME):  # a JPEG frame is far below chunk_bytes
+                   names.FRAME, names.SKELETON):  # the JPEG frame is far below chunk_bytes
         assert chunk_frames(path, entity) == spans, entity
-    sigma_chunks = [[0, 1, 2], [3], [4, 5, 6], [7], [8, 9, 10], [11, 12, 13], [14, 15], [16, 17, 18],
-                    [19, 20, 21], [22, 23], [24, 25, 26], [27]]
-    for entity in (names.SIGMA, names.POTENTIAL):  # float16, as big as σ: 3 rows reach chunk_bytes
-        assert chunk_frames(path, entity) == sigma_chunks, entity
-    mask_chunks = [list(range(a, b)) for a, b in ((0, 4), (4, 8), (8, 14), (14, 16), (16, 22), (22, 24),
-                                                  (24, 28))]
-    assert chunk_frames(path, names.SILHOUETTE) == mask_chunks  # uint8: 6 rows reach chunk_bytes
+    expected = {
+        names.SIGMA: [[0, 1, 2], [3], [4, 5, 6], [7], [8, 9, 10], [11, 12, 13, 14], [15], [16, 17, 18],
+                      [19, 20, 21, 22], [23], [24, 25, 26], [27]],
+        names.POTENTIAL: [list(range(a, b)) for a, b in ((0, 4), (4, 8), (8, 12), (12, 16), (16, 20),
+                                                         (20, 24), (24, 28))],
+        names.SILHOUETTE: [list(range(a, b)) for a, b in ((0, 4), (4, 8), (8, 14), (14, 16), (16, 22),
+                                                          (22, 24), (24, 28))],
+    }
+    for entity, chunks in expected.items():
+        assert chunk_frames(path, entity) == chunks, entity
     table, _ = read_recording(path)
     assert_table_equal(table, expected_table([r for r, _ in pairs]))
     np.testing.assert_array_equal(read_field(path, "sigma", 13), pairs[13][0].front.sigma.astype(np.float16))
@@ -398,6 +406,29 @@ def test_rrd_constant_components_are_logged_once(run):
                                                  store.stream().filter(content=names.dp(3), is_static=False)))
 
 
+def test_mcap_chunks_compressed_in_the_background_make_the_same_file(run, tmp_path):
+    """Chunks compressed on the writer's worker thread (the default) are the bytes compressing each on the
+    calling thread writes, in the same order: full chunks (chunk_size 2 MB: ~2.5 frames) and those closed
+    by a flush (every 5 frames) alike."""
+    from mcap.reader import make_reader
+
+    scene, results, _ = run
+    meta = {**meta_of(results), "start_ns": 1_700_000_000_000_000_000}
+    paths = {}
+    for background in (True, False):
+        path = paths[background] = tmp_path / f"background_{background}.mcap"
+        with McapRecorder(path, flush_every=5, chunk_size=2 << 20, background=background) as rec:
+            rec.begin(meta)
+            for r, f in zip(results[:24], scene.frames[:24], strict=True):
+                rec.write(r, f)
+    assert paths[True].read_bytes() == paths[False].read_bytes()
+    with open(paths[True], "rb") as f:
+        assert len(make_reader(f).get_summary().chunk_indexes) > 5  # 4 flushes and the close, and full ones
+    assert_rerun_cli_accepts(paths[True])
+    table, _ = read_recording(paths[True])
+    assert_table_equal(table, expected_table(results[:24]), 24)
+
+
 def test_mcap_writer_memory_does_not_grow_with_its_chunks(run, tmp_path):
     """The mcap Writer keeps an index of every chunk for the summary (~5 KB of Python objects each, the
     MCAP's share of a long run's growing memory); the recorder keeps them in a temporary file instead,
@@ -417,6 +448,7 @@ def test_mcap_writer_memory_does_not_grow_with_its_chunks(run, tmp_path):
             for r, f in cycled(results, scene.frames, 60):
                 rec.write(r, f)
                 if r.index + 1 in (20, 60):
+                    rec.writer.drain()  # a chunk compressed in the background holds its output meanwhile
                     marks.append(tracemalloc.get_traced_memory()[0])
     finally:
         tracemalloc.stop()

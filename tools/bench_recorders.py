@@ -2,11 +2,14 @@
 
 Usage: python tools/bench_recorders.py [--long N [--sinks rrd,mcap,poses.csv] [--track [--size WxH]]
                                         [--tracemalloc] [--pace FPS]] [--footer-cost N] [--repeat K]
+                                        [--frames N] [--zstd]
 Tracks the bundled 90-frame scene once (timed: tracking + recorders gives the fps of a real run on one
-core), then writes its results through each recorder alone (the MCAP with each frame format) and through
-all three at once, each K times (the fastest is printed: CPU time on a shared machine is noisy). CPU
-ms/frame counts every thread of the process (rerun encodes and writes on its own threads), so on one core
-it is what the recorders take from tracking.
+core), then writes its results (--frames N: cycled to N frames a file) through each recorder alone (the
+MCAP with each frame format) and through all three at once, each K times (the fastest is printed: CPU time
+on a shared machine is noisy). CPU ms/frame counts every thread of the process (rerun encodes and writes on
+its own threads, the MCAP compresses on one), so on one core it is what the recorders take from tracking;
+the main thread's share is what tracking waits for where those threads have a core of their own.
+--zstd compares zstd levels on the MCAP's chunks (bytes and compression time per frame).
 With --long N, writes N frames (the 90 results cycled, renumbered) through the --sinks (default all three;
 "none" measures the bench alone) and prints the resident memory: the lowest and highest of samples every 10
 frames in twelve windows, and its growth per frame, a least-squares line through the samples taken just
@@ -183,6 +186,42 @@ def mcap_indexes(path: Path) -> str:
     return f"{chunks} chunks, summary {(path.stat().st_size - data_end) / 1e6:.2f} MB"
 
 
+def zstd_levels(results, scene, out: Path, levels: tuple[int, ...] = (1, 2, 3)) -> None:
+    """Bytes and main-thread time per frame of compressing the .mcap's chunks of the scene at each zstd level
+    with the writer's window (the fastest of 5 alternating passes; a ratio against the writer's own level)."""
+    import zstandard
+
+    from recorders import mcap_writer
+
+    chunks: list[bytes] = []
+    keep = mcap_writer.ChunkWriter._write_chunk
+
+    def grab(self, chunk) -> None:
+        if chunk.num_messages:
+            chunks.append(bytes(chunk.view()))
+        keep(self, chunk)
+
+    mcap_writer.ChunkWriter._write_chunk = grab
+    try:
+        rec = McapRecorder(out / "zstd.mcap")
+        write(rec, frames_of(results, scene.frames, len(results)), {"input": "bench", "fps": 30.0})
+    finally:
+        mcap_writer.ChunkWriter._write_chunk = keep
+    window = rec.writer._zstd_window  # noqa: SLF001
+    best, size = dict.fromkeys(levels, float("inf")), {}
+    for _ in range(5):
+        for level in levels:
+            params = zstandard.ZstdCompressionParameters.from_level(level, window_log=window)
+            z = zstandard.ZstdCompressor(compression_params=params)
+            t0 = time.thread_time()
+            size[level] = sum(len(z.compress(c)) for c in chunks)
+            best[level] = min(best[level], time.thread_time() - t0)
+    n, own = len(results), mcap_writer.ZSTD_LEVEL
+    for level in levels:
+        print(f"  zstd level {level} (window 2^{window}): {size[level] / n / 1024:5.1f} KiB/frame, "
+              f"{1000 * best[level] / n:.3f} ms/frame, {best[own] / best[level]:.2f}× level {own}'s speed")
+
+
 def footer_cost(results, scene, out: Path, n: int, every: int = 5) -> None:
     """Resident memory per .rrd chunk, with rerun's footer and without (FileSink write_footer=False): n
     frames through the .rrd sink flushing every `every` frames (~25 chunks a flush), RSS sampled after each
@@ -276,31 +315,45 @@ def main() -> None:
                     help="memory per .rrd chunk with and without rerun's footer (N frames, flushed every 5)")
     ap.add_argument("--repeat", type=int, default=3,
                     help="write each recorder this many times, print the fastest (shared machines are noisy)")
+    ap.add_argument("--frames", type=int, default=0, metavar="N",
+                    help="frames of each timed write (the results cycled; default the scene once, 90): more "
+                         "spreads opening and closing the files as a long run does")
+    ap.add_argument("--zstd", action="store_true",
+                    help="size and compression time of the MCAP's chunks at zstd levels 1-3")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     scene = render_scene(SceneParams())
     c0 = time.process_time()
     results = track_scene(scene)
     track_ms = 1000 * (time.process_time() - c0) / len(results)
-    n, meta = len(results), {"input": "bench", "fps": 30.0}
+    n, meta = args.frames or len(results), {"input": "bench", "fps": 30.0}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        def fastest(make_sink) -> tuple[float, float]:
-            """(wall s, CPU s) of the fastest of `repeat` writes of the run (each a new recorder)."""
-            return min((write(make_sink(), frames_of(results, scene.frames, n), meta)
-                        for _ in range(args.repeat)), key=lambda wc: wc[1])
+        def fastest(make_sink) -> tuple[float, float, float]:
+            """(wall s, CPU s, main thread's CPU s) of the fastest of `repeat` writes of the run (each a new
+            recorder): the main thread's is what a tracker waits for where the sinks' threads get a core."""
+            def timed() -> tuple[float, float, float]:
+                t0 = time.thread_time()
+                wall, cpu = write(make_sink(), frames_of(results, scene.frames, n), meta)
+                return wall, cpu, time.thread_time() - t0
+            return min((timed() for _ in range(args.repeat)), key=lambda wc: wc[1])
 
         if args.repeat > 0:
             for fmt, make in ALONE.items():
                 path = out / f"one.{fmt.replace(' ', '_')}"
-                wall, cpu = fastest(lambda make=make, path=path: make(path))
+                wall, cpu, main = fastest(lambda make=make, path=path: make(path))
                 print(f"{fmt:>10}: {path.stat().st_size / n / 1024:7.1f} KiB/frame, "
-                      f"{1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
-            wall, cpu = fastest(lambda: FanOut(*(make(out / f"all.{fmt}") for fmt, make in MAKERS.items())))
-            print(f" all three: {1000 * cpu / n:5.2f} ms/frame CPU, {n / wall:6.0f} frames/s written")
+                      f"{1000 * cpu / n:5.2f} ms/frame CPU ({1000 * main / n:4.2f} main thread), "
+                      f"{n / wall:6.0f} frames/s written")
+            wall, cpu, main = fastest(lambda: FanOut(*(make(out / f"all.{fmt}")
+                                                       for fmt, make in MAKERS.items())))
+            print(f" all three: {1000 * cpu / n:5.2f} ms/frame CPU ({1000 * main / n:4.2f} main thread), "
+                  f"{n / wall:6.0f} frames/s written ({n} frames a file)")
             both = track_ms + 1000 * cpu / n
             print(f"tracking {track_ms:.1f} ms/frame CPU (this scene, once) + all three recorders: "
                   f"{both:.1f} ms/frame, {1000 / both:.0f} fps on one core")
+        if args.zstd:
+            zstd_levels(results, scene, out)
         if args.footer_cost:
             print(f"footer cost: {args.footer_cost} frames through the .rrd sink, flushed every 5")
             footer_cost(results, scene, out, args.footer_cost)
