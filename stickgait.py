@@ -237,7 +237,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     if not args.length_cost >= 0:
         raise InputError(None, f"--length-cost must be 0 or more, not {args.length_cost}")
     params = TrackerParams(front=front_end_params(args), field=args.field, predictor=args.predictor,
-                           leg_plausibility=args.leg_plausibility, length_cost=args.length_cost)
+                           leg_plausibility=args.leg_plausibility, length_cost=args.length_cost,
+                           person_lengths=args.person_lengths)
     name = args.name or args.input.stem
     formats = tuple(f for f in FORMATS if not getattr(args, f"no_{f}"))
     if not formats:
@@ -466,6 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--length-cost", type=float, default=0.0, metavar="W",
                    help="cost of a stick leaving its held length, per px, × W × the low-confidence potential "
                         "(default 0: off; 1 removes the hip/knee bias on rendered scenes)")
+    p.add_argument("--person-lengths", action="store_true",
+                   help="hold stick lengths measured on the first second's confident fits instead of "
+                        "average proportions × the height (default: off)")
     p.add_argument("--direction", choices=("auto", "right", "left"), default="auto",
                    help="walking direction (default: found from the motion)")
     p.add_argument("--leg-plausibility", action=argparse.BooleanOptionalAction, default=True,

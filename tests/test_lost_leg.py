@@ -52,6 +52,22 @@ def test_a_leg_on_the_other_thigh_is_put_back_on_its_limb(scene):
     assert np.array_equal(out[:8], lost[:8]) and np.array_equal(out[9], lost[9])  # the rest is held
 
 
+def test_a_shank_folded_onto_the_other_foot_is_put_back_on_its_limb(scene):
+    """Leg a's knee on its own thigh, its shank folded back across the gap onto leg b's foot (a knee
+    predicted still bending while it straightens): its ankle lies on the other leg's limb, and the leg
+    is re-fitted onto its own."""
+    i = frame_with(scene, widest=True)
+    front, true, cons, _ = setup(scene, i)
+    folded = np.round(true)
+    folded[9] = folded[10]
+    outside = float(front.potential.max())
+    assert leg_mean_on(front.potential, folded, "a", cons, outside) > LOW_ENERGY
+    out = refit_lost_leg(front.potential, folded, "a", cons, front.distance, LOW_ENERGY, scene.params.body_px)
+    assert out is not None
+    assert np.linalg.norm(out[[7, 9]] - true[[7, 9]], axis=1).max() <= 0.03 * scene.params.body_px
+    assert np.array_equal(np.delete(out, [7, 9], axis=0), np.delete(folded, [7, 9], axis=0))
+
+
 def test_no_second_limb_no_refit(scene):
     """Where the legs overlap, the held leg explains the only limb: nothing confident is left for the
     lost one, and it is left where it is."""

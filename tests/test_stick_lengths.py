@@ -1,6 +1,8 @@
 """Held stick lengths: with the length cost on (TrackerParams.length_cost, off by default) the fitted
 sticks keep the person's lengths, so the hip is not drawn down to the skeleton's fork at the crotch
-(rendered clean scene, exact truth); and the cost is what it says."""
+(rendered clean scene, exact truth); and the cost is what it says. Measured on the person
+(TrackerParams.person_lengths, off by default: tracker/person_lengths.py) the held lengths are the true
+sticks, also of a person not built to Winter's proportions."""
 
 from __future__ import annotations
 
@@ -8,13 +10,32 @@ import numpy as np
 import pytest
 
 from tracker import figure
+from tracker import scene as scene_module
 from tracker.dp import SearchArea
 from tracker.evaluation import evaluate, track_scene
 from tracker.length_cost import length_cost_table, with_length_costs
+from tracker.person_lengths import measured_lengths
 from tracker.scene import LENGTHS, SceneParams, render_scene
 from tracker.tracking import TrackerParams
 
 HELD = TrackerParams(length_cost=1.0)
+MEASURED = TrackerParams(length_cost=1.0, person_lengths=True)
+# A person built otherwise than Winter's average (about the dog-walker's build: short shanks, long trunk)
+OTHER_BUILD = {"shank": 0.8, "trunk": 1.15, "thigh": 1.1}
+CALIBRATED = 34  # frames: the first second (30 at 30 fps) is measured, its end sets the held lengths
+
+
+def true_sticks(scene) -> np.ndarray:
+    """(10,) the scene's stick lengths (constant over the clip)."""
+    return np.median(figure.stick_lengths(scene.nodes), axis=0)
+
+
+@pytest.fixture
+def other_build(monkeypatch):
+    """A scene of a person with OTHER_BUILD's segment proportions (scene.SEG patched for its rendering)."""
+    for name, f in OTHER_BUILD.items():
+        monkeypatch.setitem(scene_module.SEG, name, scene_module.SEG[name] * f)
+    return render_scene(SceneParams(n_frames=CALIBRATED))
 
 
 def ok_frames(results) -> list[int]:
@@ -53,6 +74,50 @@ def test_calibrated_lengths_are_the_true_sticks(clean):
     np.testing.assert_allclose(results[-1].lengths, LENGTHS * scene.params.body_px, rtol=0.02)
 
 
+def test_measured_lengths_are_the_true_sticks():
+    """Measured on the first second's fits, the held trunk and thighs are the scene's within 2 %, its
+    shanks within 8 % (the fits' ankles sit ~2 px above the joint, where the shank's skeleton meets the
+    foot's: 6.6 % short), the rest Winter's fractions × the tallest silhouette within 2 %."""
+    scene = render_scene(SceneParams(n_frames=CALIBRATED))
+    held, true = track_scene(scene, MEASURED)[-1].lengths, LENGTHS * scene.params.body_px
+    np.testing.assert_allclose(held[:8], true[:8], rtol=0.02)
+    np.testing.assert_allclose(held[8:], true[8:], rtol=0.08)
+
+
+def test_measured_lengths_of_exact_figures_are_exact():
+    """Given the true figures, the measurement returns the true shanks (from the bent-knee frames) and
+    the true trunk + thigh sum, split at Winter's ratio; a hip slid down the trunk (what the skeleton's
+    fork does to the fit) changes neither."""
+    scene = render_scene(SceneParams(n_frames=30))
+    h, true = scene.params.body_px, true_sticks(scene)
+    held = measured_lengths(scene.nodes, h, scene.params.direction)
+    np.testing.assert_allclose(held, true, rtol=1e-6)
+    slid = scene.nodes.copy()
+    down = slid[:, 6] - slid[:, 1]
+    slid[:, 6] += 0.05 * down  # 5 % of the trunk: trunk 5 % long, thighs ~6 % short
+    ratio = np.median(figure.stick_lengths(slid) / figure.stick_lengths(scene.nodes), axis=0)
+    assert ratio[5] > 1.04 and ratio[6] < 0.95, ratio
+    np.testing.assert_allclose(measured_lengths(slid, h, 1)[5:8], true[5:8], rtol=0.005)
+
+
+def test_lengths_follow_a_person_of_other_proportions(other_build):
+    """A person with 20 % shorter shanks and a 15 % longer trunk than Winter's: the measured shanks are
+    the true ones within 3 % and the trunk + thigh sum within 6 %, where Winter's fractions of the height
+    are 28 % and 9 % off."""
+    scene = other_build
+    true = true_sticks(scene)
+    chain = [5, 6]
+
+    def off(lengths: np.ndarray) -> tuple[float, float]:
+        return (float(abs(lengths[8:].mean() / true[8:].mean() - 1)),
+                float(abs(lengths[chain].sum() / true[chain].sum() - 1)))
+
+    measured = off(track_scene(scene, MEASURED)[-1].lengths)
+    winter = off(track_scene(scene, HELD)[-1].lengths)
+    assert measured[0] <= 0.03 and measured[1] <= 0.06, (measured, winter)
+    assert winter[0] > 0.25 and winter[1] > 0.08, winter
+
+
 def test_fitted_trunk_and_thighs_keep_the_true_lengths(clean):
     """Median fitted trunk length within 2 % of the truth and the thighs' (both legs pooled: no labelling
     needed) within 3 %. With the ±10 % tolerance alone the fit slid the hip down to the skeleton's fork:
@@ -87,10 +152,12 @@ def test_without_the_length_cost_the_hip_slides_down(clean):
     assert hip0 > hip + 0.75 and thigh0 < thigh - 0.03, (hip, thigh, hip0, thigh0)
 
 
-def test_clean_targets_are_met_with_the_length_cost():
-    """Issue #3's clean target with the cost on: every hip and knee flexion MAE ≤ 4° and no swap over the
-    default 60-frame scene (3.2 / 3.7 / 3.1 / 3.6°; without it knee b is at 4.03°)."""
+@pytest.mark.parametrize("params", [HELD, MEASURED], ids=["winter", "measured"])
+def test_clean_targets_are_met_with_the_length_cost(params):
+    """Issue #3's clean target with the cost on, at Winter's or the measured lengths: every hip and knee
+    flexion MAE ≤ 4° and no swap over the default 60-frame scene (3.4 / 3.8 / 3.2 / 3.6°, measured
+    3.1 / 3.7 / 3.0 / 3.4°; without the cost knee b is at 3.97°)."""
     scene = render_scene(SceneParams(n_frames=60))
-    acc = evaluate(track_scene(scene, HELD), scene)
+    acc = evaluate(track_scene(scene, params), scene)
     assert acc.tracked == acc.frames == 60 and acc.swaps == 0
     assert max(acc.mae.values()) <= 4.0, acc.mae

@@ -137,11 +137,13 @@ def explain_both_legs(potential: np.ndarray, fit: DPResult, knee_area: SearchAre
 
 def refit_lost_leg(potential: np.ndarray, nodes: np.ndarray, lost: str, cons: Constraints,
                    distance: np.ndarray, low_energy: float, height: float) -> np.ndarray | None:
-    """A tracked figure whose leg `lost` lies off the silhouette with its knee on the other leg's limb (the
-    prediction led it onto the other thigh, its shank folding across to its foot): that leg re-fitted
-    anywhere in reach of the hip, on the potential with the other leg's limb raised
-    (`refit_other_leg`), kept only when it is a confident fit (mean potential at most low_energy). The
-    nodes, or None when its knee is elsewhere or the silhouette shows no limb for it."""
+    """A tracked figure whose leg `lost` lies off the silhouette with its knee or its ankle on the other
+    leg's limb (the prediction led it onto the other thigh, its shank folding across to its foot; or a
+    knee predicted still bending while it straightens, its shank folded back across the gap onto the
+    other foot): that leg re-fitted anywhere in reach of the hip, on the potential with the other leg's
+    limb raised (`refit_other_leg`), kept only when it is a confident fit (mean potential at most
+    low_energy). The nodes, or None when its knee and ankle are elsewhere or the silhouette shows no
+    limb for it."""
     nominal = np.asarray(cons.nominal, dtype=float)
     held = "b" if lost == "a" else "a"
     knee, ankle = LEGS[lost]
@@ -158,8 +160,8 @@ def refit_lost_leg(potential: np.ndarray, nodes: np.ndarray, lost: str, cons: Co
     ankle_area = box(hip[0] - reach_ankle, hip[0] + reach_ankle, hip[1] + 0.3 * reach_ankle,
                      hip[1] + reach_ankle)
     band = leg_band(nodes, held, distance, HIP_CLEAR * float(nominal[6]))
-    x, y = np.clip(np.rint(nodes[knee]).astype(int), 0, np.array(band.shape[::-1]) - 1)
-    if not band[y, x]:  # a knee on its own limb: a poor fit there, which tracking follows
+    xy = np.clip(np.rint(nodes[[knee, ankle]]).astype(int), 0, np.array(band.shape[::-1]) - 1)
+    if not band[xy[:, 1], xy[:, 0]].any():  # a leg on its own limb: a poor fit there, which tracking follows
         return None
     fit = DPResult(nodes, 0.0, np.zeros(len(nodes) - 1), [], np.zeros(0))
     res = refit_other_leg(potential, fit, held, knee_area, ankle_area, cons, band, int(step))

@@ -32,6 +32,7 @@ from .leg_separation import leg_mean_on, refit_lost_leg
 from .length_cost import with_length_costs
 from .limb_support import shank_potentials
 from .person_identity import PersonPrior
+from .person_lengths import measured_lengths, refit_free_lengths
 from .predictor import make_predictor
 from .silhouette import as_gray
 from .start import extent, fit_start
@@ -65,6 +66,11 @@ class TrackerParams:
     # 3.9–4.45° → 3.6–3.9°), but held at Winter's proportions the dog-walker clip's legs fit worse
     length_cost: float = 0.0
     calibration_s: float = 1.0  # the person's height is the tallest silhouette over this first stretch
+    # … and, when on, the held stick lengths are then measured on that stretch's confident fits
+    # (tracker/person_lengths.py) instead of Winter's fractions × the height. Off by default: with the
+    # length cost the best on rendered scenes (README), but on the dog-walker clip the measured trunk +
+    # thigh came out 10 % short of the annotation (Winter's 3 % long) and the knees fit worse
+    person_lengths: bool = False
     spacing: float = 1.5  # px between energy samples along a stick
     prior_weight: float = 0.02  # cost at the search-area edge of leaving the prediction, × mean stick length
     merge_fraction: float = 0.03  # legs closer than this × height at knees and ankles have merged
@@ -206,6 +212,8 @@ class FigureTracker:
         self.start_height = float("nan")  # the height the first figure was fitted with
         self.lengths = np.zeros(figure.N_STICKS)
         self.frames_seen = 0
+        self.calibrating = True
+        self.measured: list[np.ndarray] = []  # re-fitted figures of the calibration stretch (person_lengths)
         self.init_given = False
         self.predictor.reset()
         self.head: HeadTracker | None = None
@@ -242,11 +250,25 @@ class FigureTracker:
         True when it grew beyond the length tolerance: the first figure stood on an incomplete silhouette
         (a head before a background of its colour), so it is fitted afresh."""
         self.frames_seen += 1
-        calibrating = self.frames_seen <= max(1, round(self.params.calibration_s * self.fps))
-        if calibrating and not self.init_given and silhouette_height > self.height:
+        was, self.calibrating = self.calibrating, self.frames_seen <= max(1, round(self.params.calibration_s
+                                                                                   * self.fps))
+        if self.calibrating and not self.init_given and silhouette_height > self.height:
             self._set_height(silhouette_height)
+            self.measured = []  # (Winter's lengths of the new height until the stretch ends)
             return silhouette_height > self.start_height * (1 + self.params.length_tolerance)
+        if was and not self.calibrating and self.measured:
+            self.lengths = measured_lengths(self.measured, self.height, self.d)
+            self.measured = []
         return False
+
+    def _measure(self, potential: np.ndarray, nodes: np.ndarray) -> None:
+        """While calibrating (person_lengths on, no init figure): keep this confident fit re-fitted with
+        its lengths free, for measured_lengths at the stretch's end."""
+        if self.params.person_lengths and self.calibrating and not self.init_given:
+            refit = refit_free_lengths(potential, nodes, self.lengths, self.d, self.height,
+                                       self.params.spacing)
+            if refit is not None:
+                self.measured.append(refit)
 
     def _status(self, fit: DPResult, head_score: float) -> str:
         if not np.isfinite(fit.energy):
@@ -555,6 +577,8 @@ class FigureTracker:
             if flags[f"arm_{s}_hidden"]:
                 valid[[j1, j2]] = False
         status = self._status(fit, head_score)
+        if status == "ok" and predicted is not None:
+            self._measure(potential, nodes)
         if status == "ok" and ycc is not None:  # colours learnt from sure fits only
             self.appearance.learn(ycc, nodes, self.height, self.d, front.silhouette, front.others)
         self._before_update = (self.predictor.copy(), learn, valid & (status == "ok"))
