@@ -462,8 +462,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--init", type=Path, help='JSON file {"nodes": [[x, y] x 11]} placing the first figure')
     p.add_argument("--field", choices=("gaussian", "squared"), default="gaussian",
                    help="potential the DP minimises: Eq. 3.4 (default) or Eq. 3.3")
-    p.add_argument("--predictor", choices=("adaptive", "fixed", "none"), default="adaptive",
-                   help="angle predictor: the paper's adaptive LMS (default), fixed a=(2,-1), or none")
+    p.add_argument("--predictor", choices=("none", "adaptive", "fixed"), default="none",
+                   help="angle predictor: none, search around the last figure (default: fewer leg swaps "
+                        "measured); the paper's adaptive LMS; or fixed a=(2,-1)")
     p.add_argument("--length-cost", type=float, default=0.0, metavar="W",
                    help="cost of a stick leaving its held length, per px, × W × the low-confidence potential "
                         "(default 0: off; 1 removes the hip/knee bias on rendered scenes)")

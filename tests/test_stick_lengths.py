@@ -18,8 +18,10 @@ from tracker.person_lengths import measured_lengths
 from tracker.scene import LENGTHS, SceneParams, render_scene
 from tracker.tracking import TrackerParams
 
-HELD = TrackerParams(length_cost=1.0)
-MEASURED = TrackerParams(length_cost=1.0, person_lengths=True)
+# With the paper's predictor, under which the figures below were measured. With the default (none) the
+# held-length row's knee a comes out at 4.01° and the measured shanks 8.7 % short.
+HELD = TrackerParams(length_cost=1.0, predictor="adaptive")
+MEASURED = TrackerParams(length_cost=1.0, person_lengths=True, predictor="adaptive")
 # A person built otherwise than Winter's average (about the dog-walker's build: short shanks, long trunk)
 OTHER_BUILD = {"shank": 0.8, "trunk": 1.15, "thigh": 1.1}
 CALIBRATED = 34  # frames: the first second (30 at 30 fps) is measured, its end sets the held lengths

@@ -65,7 +65,9 @@ def track_noting_drop(tracker: Tracker, frames) -> tuple[list, int | None]:
 def test_direction_settled_early_is_the_full_trials_answer():
     """Once one direction has led over the second half of half a second, the other is no longer
     tracked: on a scene walking to −x it is dropped that early, −1 is kept, and the run is the full
-    trial's, frame for frame."""
+    trial's, frame for frame, until the front end first cuts the silhouette differently (while both
+    directions are tracked it cuts only what neither one's person prior explains; dropped, only the
+    winner's counts)."""
     scene = render_scene(SceneParams(n_frames=36, direction=-1, start_phase=0.25))
     tracker = Tracker(scene.background, scene.params.fps)
     early, dropped = track_noting_drop(tracker, scene.frames)
@@ -73,7 +75,11 @@ def test_direction_settled_early_is_the_full_trials_answer():
     full = track_scene(scene, TrackerParams(direction_settled_s=2.0))
     assert {r.direction for r in early} == {r.direction for r in full} == {-1}
     assert len(early) == len(full) == 36
-    assert all(np.array_equal(a.nodes, b.nodes) for a, b in zip(early, full, strict=True))
+    pairs = list(zip(early, full, strict=True))
+    same_input = [np.array_equal(a.front.silhouette, b.front.silhouette) for a, b in pairs]
+    first_cut = same_input.index(False) if False in same_input else len(same_input)
+    assert first_cut > dropped  # the drop itself changes no fit
+    assert all(np.array_equal(a.nodes, b.nodes) for a, b in pairs[:first_cut])
 
 
 def test_no_person_is_lost_and_tracking_restarts():

@@ -3,11 +3,11 @@
 Usage: python tools/accuracy.py [--frames N] [--seed S | --seeds S …] [--jobs J] [--no-ablations]
                                 [--set NAME=VALUE …]
 Prints one table per question and seed: the scene variants with the default tracker (or the one --set
-gives, e.g. --set predictor=none), then Gaussian (Eq. 3.4) vs squared (Eq. 3.3) potential and adaptive
-predictor vs none (search around the last figure) and fixed. Each table ends with its summary against
-issue #3's targets: rows meeting them (hip and knee MAE ≤ 4° on the clean, right-to-left and
-overground rows, ≤ 6° on the nuisance rows, no swaps), rows with the median leg-node error ≤ 3 px,
-total swaps and the mean of the four MAEs; with several seeds, the same over all of them.
+gives, e.g. --set predictor=adaptive), then its ablations: the squared potential (Eq. 3.3 against 3.4)
+and each other predictor (the paper's adaptive LMS, none: search around the last figure, fixed). Each
+table ends with its summary against issue #3's targets: rows meeting them (hip and knee MAE ≤ 4° on the
+clean, right-to-left and overground rows, ≤ 6° on the nuisance rows, no swaps), rows with the median
+leg-node error ≤ 3 px, total swaps and the mean of the four MAEs; with several seeds, the same over all.
 """
 
 from __future__ import annotations
@@ -103,12 +103,15 @@ def main() -> None:
     scenes = {(s, name): p for s in seeds
               for name, p in variants(SceneParams(n_frames=args.frames, seed=s)).items()}
     tables = [(f"{'tracker ' + ' '.join(args.params) if args.params else 'default tracker'} "
-               f"(Eq. 3.4, adaptive predictor unless set), {args.frames} frames, 256x240", params)]
+               f"(field {params.field}, predictor {params.predictor}), {args.frames} frames, 256x240",
+               params)]
     if not args.no_ablations:
         tables += [(f"ablation: {title}", dataclasses.replace(params, **change)) for title, change in (
             ("squared potential (Eq. 3.3)", {"field": "squared"}),
+            ("the paper's adaptive predictor", {"predictor": "adaptive"}),
             ("no predictor (search around the last figure)", {"predictor": "none"}),
-            ("fixed predictor a = (2, -1)", {"predictor": "fixed"}))]
+            ("fixed predictor a = (2, -1)", {"predictor": "fixed"}))
+            if change.get("predictor") != params.predictor]
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         for title, tp in tables:
             t0 = time.perf_counter()

@@ -1,5 +1,6 @@
-"""Frame-to-frame stick-figure tracking: head by template matching, angles by the adaptive predictor,
-search areas around the predicted nodes, exact DP, and a status for every frame.
+"""Frame-to-frame stick-figure tracking: head by template matching, angles by a predictor (the paper's
+adaptive LMS, or the last angles: TrackerParams.predictor), search areas around the predicted nodes,
+exact DP, and a status for every frame.
 
 Per frame: the front end gives the potential; the head is matched near its constant-velocity prediction;
 the predictor's angles, the held stick lengths and the matched head give the predicted figure; every
@@ -56,7 +57,11 @@ class TrackerParams:
 
     front: FrontEndParams = field(default_factory=FrontEndParams)
     field: str = "gaussian"  # which potential the DP minimises: "gaussian" (Eq. 3.4) or "squared" (3.3)
-    predictor: str = "adaptive"  # "adaptive" (the paper), "fixed" (a = 2, −1), "none" (last figure)
+    # The angles' predictor: "none" (the last figure's angles), "adaptive" (the paper's LMS), "fixed"
+    # (a = 2, −1). Not the paper's by default: over 110 rendered rows (tools/accuracy.py, seeds 0–9) the
+    # LMS extrapolated misfits into the next search (227 swapped frames, 72 rows meeting the targets,
+    # against 44 and 88 with none), and the dog-walker clip from 9 start frames fits better without it
+    predictor: str = "none"
     search_scale: float = 1.0  # multiplies SEARCH_RADIUS
     poor_fit_widening: float = 1.5  # search areas grow by this after a low-confidence frame
     length_tolerance: float = 0.1  # sticks may differ this much from the held lengths …
