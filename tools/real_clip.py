@@ -137,7 +137,7 @@ def main() -> None:
     ap.add_argument("--no-leg-plausibility", action="store_true",
                     help="track with `stickgait track --no-leg-plausibility` (shanks not kept to walking)")
     ap.add_argument("--track-args", default="", metavar="ARGS",
-                    help="more `stickgait track` options, e.g. '--predictor none' (one string)")
+                    help="more `stickgait track` options, e.g. '--predictor adaptive' (one string)")
     args = ap.parse_args()
     global EXTRA
     EXTRA = (("--no-leg-plausibility",) if args.no_leg_plausibility else ()) + tuple(args.track_args.split())

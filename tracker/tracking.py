@@ -68,7 +68,8 @@ class TrackerParams:
     # … and, with length_cost > 0, at a cost per px of length_cost × low_energy (tracker/length_cost.py):
     # the held lengths then place the joints the skeleton cannot (the hip above its fork, a straight
     # knee). Off by default: on rendered scenes it removes the hips' and knees' bias (clean knee MAE
-    # 3.9–4.45° → 3.6–3.9°), but held at Winter's proportions the dog-walker clip's legs fit worse
+    # 3.9–4.45° → 3.6–3.9°, with the paper's predictor), but held at Winter's proportions the
+    # dog-walker clip's legs fit worse
     length_cost: float = 0.0
     calibration_s: float = 1.0  # the person's height is the tallest silhouette over this first stretch
     # … and, when on, the held stick lengths are then measured on that stretch's confident fits
@@ -444,8 +445,8 @@ class FigureTracker:
     def _recover_lost_leg(self, potential: np.ndarray, front: FrontEndResult,
                           nodes: np.ndarray) -> np.ndarray:
         """One leg lying off the silhouette while the other is fitted well (each leg's mean potential
-        against low_energy), its knee on the other leg's limb: the prediction, not the silhouette, put it
-        there, so it is searched again anywhere in reach of the hip, within anatomy alone
+        against low_energy), its knee or ankle on the other leg's limb: the prediction, not the silhouette,
+        put it there, so it is searched again anywhere in reach of the hip, within anatomy alone
         (leg_separation.refit_lost_leg). The frame's energy and status stay the main fit's."""
         if self.params.field != "gaussian":
             return nodes
