@@ -19,6 +19,7 @@ from tracker.leg_identity import NODE_SWAP
 from .events import leg_signal
 
 VELOCITY_S = 0.05  # s over which the velocities before and after a crossing are taken (≪ a swing)
+MIN_FRAMES = 2  # ... but never fewer frames: a 1 px-quantised fit often stands still for one frame
 ANGLE_SWAP = {"hip_flex_a": "hip_flex_b", "hip_flex_b": "hip_flex_a", "knee_flex_a": "knee_flex_b",
               "knee_flex_b": "knee_flex_a"}
 
@@ -26,7 +27,7 @@ ANGLE_SWAP = {"hip_flex_a": "hip_flex_b", "hip_flex_b": "hip_flex_a", "knee_flex
 def swapped_frames(nodes: np.ndarray, d: int, fps: float) -> np.ndarray:
     """Per frame: whether its legs must be exchanged to undo the tracker's swaps (nodes gap-filled)."""
     n = len(nodes)
-    k = max(1, int(round(VELOCITY_S * fps))) if np.isfinite(fps) else 1
+    k = max(MIN_FRAMES, int(round(VELOCITY_S * fps))) if np.isfinite(fps) else MIN_FRAMES
     swap = np.zeros(n, dtype=bool)
     sa, sb = leg_signal(nodes, "a", d), leg_signal(nodes, "b", d)
     if n < 2 * k + 1:

@@ -16,10 +16,12 @@ LEG_COLUMNS = [("x7", "x8"), ("y7", "y8"), ("x9", "x10"), ("y9", "y10"), ("alpha
                ("alpha8", "alpha9"), ("hip_flex_a", "hip_flex_b"), ("knee_flex_a", "knee_flex_b")]
 
 
-@pytest.fixture(scope="module", params=[(1, "treadmill"), (-1, "overground")])
+@pytest.fixture(scope="module",
+                params=[(1, "treadmill", 30.0), (-1, "overground", 30.0), (1, "treadmill", 25.0)])
 def scene(request):
-    d, mode = request.param
-    return render_scene(SceneParams(width=384, n_frames=120, direction=d, mode=mode, cadence=110.0))
+    d, mode, fps = request.param
+    return render_scene(SceneParams(width=384, n_frames=int(4 * fps), direction=d, mode=mode, cadence=110.0,
+                                    fps=fps))
 
 
 def swapped_after(table: dict, k: int) -> dict:
@@ -31,17 +33,23 @@ def swapped_after(table: dict, k: int) -> dict:
 
 
 def test_true_legs_are_never_relabelled(scene):
-    ga = analyse_table(truth_table(scene), {"fps": 30.0})
+    ga = analyse_table(truth_table(scene), {"fps": scene.params.fps})
     assert not [m for m in ga.messages if "leg labels" in m]
+
+
+def first_meeting(scene) -> int:
+    """The first frame after the first second where the legs are nearest (relative to the hip)."""
+    d = scene.params.direction
+    gap = np.abs(leg_signal(scene.nodes, "a", d) - leg_signal(scene.nodes, "b", d))
+    start = int(scene.params.fps)
+    return [i for i in range(start, 2 * start) if gap[i] <= gap[i - 1] and gap[i] <= gap[i + 1]][0]
 
 
 def test_a_swap_where_the_legs_meet_is_undone(scene):
     table = truth_table(scene)
-    d = scene.params.direction
-    gap = np.abs(leg_signal(scene.nodes, "a", d) - leg_signal(scene.nodes, "b", d))
-    meet = [i for i in range(40, 80) if gap[i] <= gap[i - 1] and gap[i] <= gap[i + 1]][0]
-    ref = analyse_table(table, {"fps": 30.0})
-    ga = analyse_table(swapped_after(table, meet + 1), {"fps": 30.0})
+    meet = first_meeting(scene)
+    ref = analyse_table(table, {"fps": scene.params.fps})
+    ga = analyse_table(swapped_after(table, meet + 1), {"fps": scene.params.fps})
     assert [m for m in ga.messages if "leg labels exchanged" in m] == [
         f"leg labels exchanged where the tracker swapped the legs: from frame {meet + 1} "
         "(the recording's legs a/b are relabelled)"]
@@ -49,3 +57,22 @@ def test_a_swap_where_the_legs_meet_is_undone(scene):
     np.testing.assert_allclose(ga.nodes, ref.nodes, atol=1e-4)
     np.testing.assert_allclose(ga.raw_angles["knee_flex_a"], ref.raw_angles["knee_flex_a"], atol=1e-4)
     assert ga.parameter("cadence").value == pytest.approx(ref.parameter("cadence").value, rel=1e-6)
+
+
+def test_a_swap_with_a_stalled_leg_is_undone_at_25_fps():
+    """At 25 fps a fitted stance leg can stand still for a frame as the legs meet (1 px quantised fits, as
+    on the dog-walker clip): the bounce must still be seen, so velocities span at least two frames."""
+    scene = render_scene(SceneParams(width=384, n_frames=100, cadence=110.0, fps=25.0))
+    table = truth_table(scene)
+    meet = first_meeting(scene)
+    swapped = swapped_after(table, meet + 1)
+    d = scene.params.direction
+    back = 0 if np.diff(leg_signal(scene.nodes, "a", d)[meet - 1:meet + 1])[0] < 0 else 1
+    for pair in LEG_COLUMNS:  # the leg moving backward (stance) holds its last position at the meeting
+        swapped[pair[back]][meet] = swapped[pair[back]][meet - 1]
+    ga = analyse_table(swapped, {"fps": 25.0})
+    assert [m for m in ga.messages if "leg labels exchanged" in m] == [
+        f"leg labels exchanged where the tracker swapped the legs: from frame {meet + 1} "
+        "(the recording's legs a/b are relabelled)"]
+    ref = analyse_table(table, {"fps": 25.0})
+    assert ga.parameter("cadence").value == pytest.approx(ref.parameter("cadence").value, rel=0.02)
