@@ -74,18 +74,40 @@ def _score(job: tuple[SceneParams, TrackerParams]) -> Accuracy:
 
 
 def overrides(items: list[str]) -> dict:
-    """--set NAME=VALUE pairs as TrackerParams fields (values as Python literals, else strings)."""
-    names = {f.name for f in dataclasses.fields(TrackerParams)}
-    out = {}
+    """--set NAME=VALUE pairs as TrackerParams fields (values as Python literals, else strings); a dotted
+    NAME reaches into a nested parameter dataclass, e.g. front.silhouette.shadows=False."""
+    out: dict = {}
     for item in items:
         name, sep, value = item.partition("=")
-        if not sep or name not in names:
-            sys.exit(f"accuracy.py: error: --set {item!r}: expected NAME=VALUE, NAME a TrackerParams field")
+        path = name.split(".")
         try:
-            out[name] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[name] = value
+            out[path[0]] = nested(TrackerParams(), path, literal(value), out.get(path[0]))
+        except (AttributeError, TypeError) as exc:
+            sys.exit(f"accuracy.py: error: --set {item!r}: expected NAME=VALUE, NAME a (dotted) "
+                     f"TrackerParams field ({exc})")
+        if not sep:
+            sys.exit(f"accuracy.py: error: --set {item!r}: expected NAME=VALUE")
     return out
+
+
+def literal(value: str):
+    """A --set value as a Python literal, else the string itself."""
+    try:
+        return ast.literal_eval(value)
+    except (ValueError, SyntaxError):
+        return value
+
+
+def nested(params, path: list[str], value, current=None):
+    """The value of field path[0] of params with path[1:] set to value (current: that field so far)."""
+    names = {f.name for f in dataclasses.fields(params)}
+    if path[0] not in names:
+        raise AttributeError(f"{type(params).__name__} has no field {path[0]!r}")
+    if len(path) == 1:
+        return value
+    inner = current if current is not None else getattr(params, path[0])
+    deeper = None if len(path) == 2 else getattr(inner, path[1])
+    return dataclasses.replace(inner, **{path[1]: nested(inner, path[1:], value, deeper)})
 
 
 def main() -> None:
