@@ -13,6 +13,8 @@ import pytest
 from conftest import shared_data
 
 import stickgait
+from analysis.gait import analyse_table
+from recorders.poses_csv import PosesCsv, read_poses
 from tracker.annotated_truth import node_errors, read_truth
 from tracker.evaluation import evaluate, track_scene
 from tracker.frontend import FrontEndParams
@@ -100,14 +102,32 @@ def leg_labels(results, truth: dict, apart: float) -> str:
     return out
 
 
-@pytest.mark.xfail(strict=True, reason="the legs swap at crossings next to the dog: leg a follows one "
-                   "physical leg on some stretches, the other on others")
 def test_each_leg_keeps_its_identity(dogwalker):
     """Where the annotated legs are clearly apart (knee and ankle gaps over 0.3 body heights in all), leg
     a lies on the same annotated leg in every frame."""
     results, truth = dogwalker
     labels = leg_labels(results, truth, 0.3 * clip_errors(dogwalker).height)
     assert len(labels) >= 6 and len(set(labels)) == 1, labels
+
+
+@pytest.mark.xfail(strict=True, reason="leg a's mean cycle has a hip range of 55.3° (30–55): the trunk, "
+                   "21 px long, tilts over 0 to −11° as the 1 px hip node jitters, and hip flexion is the "
+                   "thigh's angle to it")
+def test_the_report_finds_a_plausible_cycle_per_leg(dogwalker, tmp_path):
+    """Issue #6: the report finds a complete gait cycle per leg with physiologically plausible curves:
+    the mean cycle's knee flexion peak in swing (after its mean toe off) 45–75°, hip range 30–55°."""
+    results, _ = dogwalker
+    path = tmp_path / "run.poses.csv"
+    with PosesCsv(path) as sink:
+        for r in results:
+            sink.write(r)
+    gait = analyse_table(read_poses(path), {"fps": FPS})
+    for leg in "ab":
+        cycles = gait.cycles[leg]
+        assert cycles.n_used >= 1, (leg, [(e.leg, e.kind, e.frame) for e in gait.events])
+        knee, hip = cycles.mean[f"knee_flex_{leg}"], cycles.mean[f"hip_flex_{leg}"]
+        peak = knee[int(round(cycles.toe_off_pct)):].max()
+        assert 45 <= peak <= 75 and 30 <= hip.max() - hip.min() <= 55, (leg, peak, hip.max() - hip.min())
 
 
 @pytest.mark.xfail(strict=True, reason="wrists (median ~13 px) are put on the trunk")

@@ -71,3 +71,18 @@ def test_the_dog_walker_walks_right_from_every_start(dogwalker, start):
     background, frames = dogwalker
     results = list(Tracker(background, 25.0, TrackerParams()).run(frames[start:]))
     assert {r.direction for r in results} == {1}
+
+
+def test_the_legs_colours_are_learnt_once_one_direction_is_left():
+    """While both directions are tracked no figure is sure and the colour cut learns nothing; once the
+    loser is dropped, the one figure left is, though the trial runs on: the front end learns the legs'
+    colours from it, not only after the trial's second (a dog at the feet is cut from then on)."""
+    scene = render_scene(SceneParams(n_frames=24, direction=-1, mode="overground"))
+    tracker = Tracker(scene.background, scene.params.fps)
+    learnt = []
+    for frame in scene.frames:
+        tracker.step(frame)
+        learnt.append((len(tracker.hyps), tracker.trial is not None, tracker.front.legs.person.total))
+    alone = [total for hyps, trial, total in learnt if hyps == 1 and trial]
+    assert [total for hyps, _, total in learnt if hyps == 2] == [0.0] * (len(learnt) - len(alone))
+    assert len(alone) >= 2 and alone[-1] > 0

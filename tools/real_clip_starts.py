@@ -6,7 +6,9 @@ with --set, the tracker those fields give.
 Usage: OMP_NUM_THREADS=1 python tools/real_clip_starts.py [--clip DIR] [--starts N] [--no-leg-plausibility]
                                                           [--set NAME=VALUE …]
 Prints per start and setting: the walking direction found, frames ok, knee flexion mean |tracked −
-annotated| on the annotated frames, median knee and ankle errors (px); then the means over the starts.
+annotated| on the annotated frames, median knee and ankle errors (px), the legs whose gait report has a
+plausible mean cycle (issue #6: knee flexion peak in swing 45–75°, hip range 30–55°) and the report's
+cadence; then the means over the starts.
 """
 
 from __future__ import annotations
@@ -14,11 +16,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from analysis.gait import analyse_table
+from recorders.poses_csv import PosesCsv, read_poses
 from tracker.annotated_truth import LEG_SWAP, node_errors, read_truth
 from tracker.figure import angles_from_nodes, clinical_angles
 from tracker.sources import estimate_background, open_source
@@ -33,9 +38,29 @@ TRUTH = ROOT / "tests" / "data" / "dogwalker_truth.csv"
 FPS = 25.0
 
 
+def plausible_cycles(results: list) -> tuple[int, float]:
+    """(legs whose report has a complete cycle with a plausible mean curve, the report's cadence), the
+    report analysing the run's poses table as `stickgait report` does."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "run.poses.csv"
+        with PosesCsv(path) as sink:
+            for r in results:
+                sink.write(r)
+        gait = analyse_table(read_poses(path), {"fps": FPS})
+    legs = 0
+    for leg in "ab":
+        c = gait.cycles[leg]
+        if c.n_used:
+            knee, hip = c.mean[f"knee_flex_{leg}"], c.mean[f"hip_flex_{leg}"]
+            peak = knee[int(round(c.toe_off_pct)):].max() if np.isfinite(c.toe_off_pct) else np.nan
+            legs += bool(45 <= peak <= 75 and 30 <= hip.max() - hip.min() <= 55)
+    return legs, gait.parameter("cadence").value
+
+
 def score(frames: list[np.ndarray], background: np.ndarray, truth: dict, start: int,
-          params: TrackerParams) -> tuple[int, float, float, float, float]:
-    """(direction, ok fraction, knee flexion MAE °, knee median px, ankle median px) of one run."""
+          params: TrackerParams) -> tuple[int, float, float, float, float, int, float]:
+    """(direction, ok fraction, knee flexion MAE °, knee median px, ankle median px, legs with a plausible
+    cycle, cadence steps/min) of one run."""
     results = list(Tracker(background, FPS, params).run(frames[start:]))
     tracked = {r.index + start: r.nodes for r in results}
     truth = {f: n for f, n in truth.items() if f >= start}
@@ -48,7 +73,8 @@ def score(frames: list[np.ndarray], background: np.ndarray, truth: dict, start: 
     direction = int(np.sign(sum(r.direction for r in results)))
     ok = sum(r.status == "ok" for r in results) / len(results)
     return (direction, ok, float(np.nanmean(np.abs(knees[0] - knees[1]))),
-            float(np.median(errors.group("knees"))), float(np.median(errors.group("ankles"))))
+            float(np.median(errors.group("knees"))), float(np.median(errors.group("ankles"))),
+            *plausible_cycles(results))
 
 
 def main() -> None:
@@ -70,21 +96,25 @@ def main() -> None:
     settings = {" ".join(args.params): dataclasses.replace(base, **overrides(args.params))} if args.params \
         else {f"colour cost {'on' if on else 'off'}": dataclasses.replace(base, appearance_cost=on)
               for on in (False, True)}
-    print("setting | start | direction | ok | knee flexion MAE ° | knee median px | ankle median px")
+    print("setting | start | direction | ok | knee flexion MAE ° | knee median px | ankle median px | "
+          "plausible legs | cadence")
     means = {}
     for name, params in settings.items():
         rows = []
         for start in range(args.starts):
             rows.append(score(frames, background, truth, start, params))
-            d, ok, knee, kpx, apx = rows[-1]
-            print(f"{name} | {start:5d} | {d:+9d} | {ok:.2f} | {knee:18.1f} | {kpx:14.1f} | {apx:15.1f}",
-                  flush=True)
+            d, ok, knee, kpx, apx, legs, cadence = rows[-1]
+            print(f"{name} | {start:5d} | {d:+9d} | {ok:.2f} | {knee:18.1f} | {kpx:14.1f} | {apx:15.1f} | "
+                  f"{legs:14d} | {cadence:7.0f}", flush=True)
         means[name] = np.array(rows)
     for name, r in means.items():
         right = int((r[:, 0] == 1).sum())
-        ok, knee, kpx, apx = r[:, 1:].mean(axis=0)
+        ok, knee, kpx, apx = r[:, 1:5].mean(axis=0)
+        both = int((r[:, 5] == 2).sum())
         print(f"{name}: walking direction right in {right} of {len(r)} starts; means: ok {ok:.3f}, "
-              f"knee flexion MAE {knee:.1f}°, knee {kpx:.1f} px, ankle {apx:.1f} px")
+              f"knee flexion MAE {knee:.1f}°, knee {kpx:.1f} px, ankle {apx:.1f} px; plausible cycles: "
+              f"both legs in {both} of {len(r)} starts, {r[:, 5].sum():.0f} legs; cadence median "
+              f"{np.nanmedian(r[:, 6]):.0f} steps/min")
 
 
 if __name__ == "__main__":

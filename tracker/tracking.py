@@ -655,8 +655,9 @@ class Tracker:
     def _person_prior(self) -> PersonPrior | list[PersonPrior] | None:
         """Where the person should be, for the front end to keep it by identity: the leading hypothesis's
         prediction; while the walking direction is on trial, every hypothesis's (the front end cuts only
-        what none of them explains)."""
-        if self.trial is None:
+        what none of them explains), until one direction is left: its figure is then the one sure
+        figure the front end learns the legs' colours from."""
+        if self.trial is None or len(self.hyps) == 1:
             return self.hyps[self._leader()].person_prior()
         priors = [h.person_prior() for h in self.hyps]
         return None if None in priors else priors
