@@ -149,7 +149,7 @@ def open_recorders(paths: dict[str, Path], scale: float, live: dict | None = Non
     from recorders.rerun_sink import RerunRecorder
 
     # Live: a second stream sends every LIVE_FLUSH frames so the viewer follows the run; the file is written
-    # after 1, 2, 4, 8, then every 10 s of video (few chunks: their footer entries are held until close).
+    # after 1, 2, 4, 8, 16, then every 30 s of video (few chunks: their footer entries are held until close).
     live = {**live, "live_every": LIVE_FLUSH} if live else {}
     make = {"rrd": lambda p: RerunRecorder(p, **live), "mcap": McapRecorder,
             "csv": lambda p: PosesRecorder(p, scale)}
@@ -251,11 +251,18 @@ def cmd_track(args: argparse.Namespace) -> int:
         if "rrd" not in formats:
             raise InputError(None, "--serve and --connect stream the Rerun recording: drop --no-rrd")
         live = {"serve": (args.grpc_port, args.web_port) if args.serve else None, "connect": args.connect}
+    if args.rrd_segment_minutes is not None:  # RerunRecorder's option, passed with the live ones
+        if not args.rrd_segment_minutes >= 0:
+            raise InputError(None, f"--rrd-segment-minutes must be 0 or more, not {args.rrd_segment_minutes}")
+        live["segment_minutes"] = args.rrd_segment_minutes or None
     counts = track_source(source, background, params, paths, init, direction, args.max_frames, live)
     n = sum(counts.values())
     print(f"{n} frames ({status_summary(counts)}):")
-    for path in paths.values():
-        print(f"  {path}")
+    from recorders.readers import recording_files
+
+    for f, path in paths.items():
+        more = recording_files(path)[1:] if f == "rrd" else []
+        print(f"  {path}" + (f" (+ {len(more)} segments {more[0].name} … {more[-1].name})" if more else ""))
     warn_no_person(args.input, n, counts["lost"])
     status = damage_status(source, n)
     if args.serve:
@@ -278,7 +285,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     frames = table["frame"]
     statuses = Counter(table["status"])
     span = f"{table['time_s'][0]:.3f}–{table['time_s'][-1]:.3f} s" if len(frames) else "empty"
-    print(f"{args.recording}: {args.recording.stat().st_size / 1e6:.2f} MB, {len(frames)} frames, {span}")
+    segments = meta.get("segments", [])  # a .rrd written as several files
+    size = sum(s["bytes"] for s in segments) or args.recording.stat().st_size
+    print(f"{args.recording}: {size / 1e6:.2f} MB, {len(frames)} frames, {span}")
     print(f"  status: {status_summary(statuses)}")
     complete = meta.get("complete", True)
     if complete:
@@ -286,6 +295,12 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     else:  # a killed writer: the frames before the damage were read, the warning says why
         why = "; ".join(str(w.message) for w in caught)
         print(f"  complete: no: incomplete, {meta.get('frames_read', len(frames))} frames recovered ({why})")
+    if segments:
+        print(f"  {len(segments)} segment files:")
+    for s in segments:
+        held = f"frames {s['first_frame']}–{s['last_frame']}" if s["frames"] else "no frame"
+        print(f"    {s['file']}: {held} ({s['frames']}), {s['bytes'] / 1e6:.2f} MB, "
+              f"complete: {'yes' if s['complete'] else 'no'}")
     for key in ("input", "fps", "frame_size", "stickgait_version"):
         if key in meta:
             print(f"  {key}: {meta[key]}")
@@ -307,7 +322,7 @@ def rerun_cli() -> str:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from recorders.readers import read_recording
+    from recorders.readers import read_recording, recording_files
 
     if args.recording.suffix.lower() not in (".rrd", ".mcap"):
         raise InputError(args.recording, "the viewer opens .rrd and .mcap recordings")
@@ -316,7 +331,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     url = f"http://127.0.0.1:{args.web_port}/?url=rerun%2Bhttp://127.0.0.1:{args.grpc_port}/proxy"
     print(f"serving {args.recording} to the web viewer at {url} (Ctrl-C to stop)", flush=True)
     cmd = [rerun_cli(), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(args.web_port),
-           "--port", str(args.grpc_port), str(args.recording)]
+           "--port", str(args.grpc_port), *map(str, recording_files(args.recording))]  # every segment
     def stop(signum, frame):
         raise KeyboardInterrupt
 
@@ -483,6 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grpc-port", type=int, default=9876, help="--serve: port of the data server")
     p.add_argument("--connect", metavar="URL", help="also stream to a running viewer, e.g. "
                    "rerun+http://127.0.0.1:9876/proxy")
+    p.add_argument("--rrd-segment-minutes", type=float, metavar="M",
+                   help="start a new .rrd segment file (<name>.part002.rrd, …) after every M minutes of "
+                        "video, so memory does not grow with the run (default 5; 0: one file)")
     p.set_defaults(func=cmd_track)
 
     p = sub.add_parser("inspect", help="frames, time span, status counts and completeness of a recording")

@@ -3,11 +3,12 @@
 Images use Foxglove's well-known protobuf schemas (frame RawImage bgr8, or CompressedImage PNG/JPEG; masks
 mono8 and fields 32FC1 RawImage, sticks ImageAnnotations, log Log); figure, angles, status, energy and DP
 tables are JSON channels carrying `frame`. log_time = start + frame·1e9/fps, sequence = frame. zstd chunks,
-built in place (mcap_writer.ChunkWriter: images copied straight into the chunk, their protobuf bytes put
-together around them; the stick annotations' bytes made in one numpy pass; zstd level 2, each full chunk
-compressed on a worker thread while the next fills); separate_images=True puts the images in chunks of their
-own. The writer's chunk indexes (for the summary written at close) wait in a temporary file: memory stays
-flat (but for the second chunk buffer the background compression needs, ~10 MB).
+built in place (mcap_writer.ChunkWriter: images copied straight into the chunk, on a worker thread while
+the frame's records go in, their protobuf bytes put together around them; the stick annotations' bytes
+made in one numpy pass; zstd level 2, each full chunk compressed on a worker thread while the next fills);
+separate_images=True puts the images in chunks of their own. The writer's chunk indexes (for the summary
+written at close) wait in a temporary file: memory stays flat (but for the second chunk buffer the
+background compression needs, ~10 MB).
 """
 
 from __future__ import annotations
@@ -306,6 +307,7 @@ class McapRecorder(Recorder):
         potential = front.potential if front.potential is not None else front.potential_squared
         if potential is not None:
             self._proto(names.POTENTIAL, raw_image_payload(ns, potential, "32FC1"), i, ns, RawImage)
+        self.writer.start_fills()  # the images are copied into the chunk on a worker while the records go in
         for topic, nodes in ((names.STICK_PREDICTED, result.predicted), (names.STICK_FITTED, result.nodes)):
             self._proto(topic, self._sticks[topic](ns, nodes), i, ns, ImageAnnotations)
         self._records(result, ns)

@@ -1,6 +1,7 @@
 """An mcap Writer whose chunks are built in place: one reused buffer that images are copied (or converted)
-straight into, one reused zstd context, and ISA-L's CRC-32; a full chunk is compressed on a worker thread
-while the next one fills (the main thread, which the tracker waits for, only copies the records in).
+straight into (on a worker thread), one reused zstd context, and ISA-L's CRC-32; a full chunk is compressed
+on another worker thread while the next one fills (the main thread, which the tracker waits for, only packs
+the records in).
 
 mcap 1.6's Writer builds every message record in a BytesIO (a frame's ~0.8 MB of images copied three
 times, into fresh pages: about half the sink's CPU went to page faults), makes a new zstd context per chunk
@@ -86,10 +87,16 @@ class ChunkBuffer:
     """The records of the chunk being built, in one buffer reused for every chunk (mcap's ChunkBuilder
     interface, as the Writer uses it); message indexes as (log time, offset) lists per channel. Bytes are
     copied in through a memoryview of the buffer and headers packed in place (~2 µs less a message than
-    numpy slices); the buffer is numpy's, left untouched until written (a lane never used costs nothing)."""
+    numpy slices); the buffer is numpy's, left untouched until written (a lane never used costs nothing).
+    With a `filler` (one worker thread), Payloads are written into their reserved bytes there instead, in a
+    batch per `start_fills()` (the images' copies let go of the GIL); anything that reads or moves the
+    buffer (view, growth) waits for them first."""
 
-    def __init__(self, capacity: int) -> None:
+    def __init__(self, capacity: int, filler: ThreadPoolExecutor | None = None) -> None:
         self.count = 0
+        self.filler = filler
+        self._todo: list[tuple[Payload, np.ndarray]] = []  # Payloads reserved, not yet given to the filler
+        self._fill: Future | None = None  # the last batch given to it
         self._allocate(max(capacity, 1 << 16))
         self.num_messages = 0
         self.message_start_time = self.message_end_time = 0
@@ -99,6 +106,7 @@ class ChunkBuffer:
         """A new buffer of `size` bytes holding the records so far."""
         grown = np.empty(size, dtype=np.uint8)
         if hasattr(self, "_buf"):
+            self.wait_fills()
             grown[:self.count] = self._buf[:self.count]
         self._buf, self._bytes = grown, memoryview(grown)
 
@@ -133,22 +141,46 @@ class ChunkBuffer:
         start = self._reserve(MESSAGE_HEADER.size + n)
         MESSAGE_HEADER.pack_into(self._bytes, start, Opcode.MESSAGE, MESSAGE_FIELDS + n, channel_id, sequence,
                                  log_time, publish_time)
-        if payload:
+        if payload and self.filler is not None:
+            self._todo.append((data, self._buf[start + MESSAGE_HEADER.size:self.count]))
+        elif payload:
             data.write_into(self._buf[start + MESSAGE_HEADER.size:self.count])
         else:
             self._bytes[start + MESSAGE_HEADER.size:self.count] = data
 
+    def start_fills(self) -> None:
+        """Give the Payloads reserved so far to the filler (one job; its worker runs jobs in order)."""
+        if self._todo:
+            todo, self._todo = self._todo, []
+            self._fill = self.filler.submit(fill_all, todo)
+
+    def wait_fills(self) -> None:
+        """Every Payload reserved so far written into the buffer (the last job waited for: the earlier are
+        done before it)."""
+        self.start_fills()
+        if self._fill is not None:
+            fill, self._fill = self._fill, None
+            fill.result()
+
     def view(self) -> memoryview:
-        """The chunk's records so far (valid until the next add)."""
+        """The chunk's records so far (valid until the next add), Payloads written."""
+        self.wait_fills()
         return memoryview(self._buf[:self.count])
 
     def end(self) -> memoryview:
         return self.view()
 
     def reset(self) -> None:
+        self.wait_fills()  # (done already: the chunk was read before it is reset)
         self.count = self.num_messages = 0
         self.message_start_time = self.message_end_time = 0
         self.message_indices = {}
+
+
+def fill_all(todo: list[tuple[Payload, np.ndarray]]) -> None:
+    """On the filler thread: write each Payload into its bytes."""
+    for payload, out in todo:
+        payload.write_into(out)
 
 
 def message_index_record(channel_id: int, records: list[tuple[int, int]]) -> bytes:
@@ -164,12 +196,13 @@ class ChunkLanes:
     those (a 10-minute .mcap's table took 5 minutes when every 8 MB image chunk held some). Schemas and
     channels go into both (identical repeats are allowed): each chunk read alone knows its channels."""
 
-    def __init__(self, chunk_size: int) -> None:
+    def __init__(self, chunk_size: int, filler: ThreadPoolExecutor | None = None) -> None:
         # Both as large as a chunk grows (numpy leaves the pages untouched until written): growing the
         # records' lane from 1 MB by doubling copied 15 MB into fresh pages per file.
         self.capacity = chunk_size + chunk_size // 4
-        self.records = ChunkBuffer(self.capacity)
-        self.separate = ChunkBuffer(self.capacity)
+        self.filler = filler
+        self.records = ChunkBuffer(self.capacity, filler)
+        self.separate = ChunkBuffer(self.capacity, filler)
         self.separated: set[int] = set()
         self._spares: dict[str, ChunkBuffer] = {}
 
@@ -177,7 +210,7 @@ class ChunkLanes:
         """Give `chunk`'s lane its spare buffer (made when first needed), and keep `chunk` as the next spare:
         `chunk` is being compressed, and is written and reset before this lane swaps again."""
         lane = "records" if chunk is self.records else "separate"
-        spare = self._spares.get(lane) or ChunkBuffer(self.capacity)
+        spare = self._spares.get(lane) or ChunkBuffer(self.capacity, self.filler)
         self._spares[lane] = chunk
         setattr(self, lane, spare)
 
@@ -186,6 +219,10 @@ class ChunkLanes:
         self.separate.add_record(record)
 
     add_channel = add_schema = add_record
+
+    def start_fills(self) -> None:
+        self.records.start_fills()
+        self.separate.start_fills()
 
     @property
     def count(self) -> int:
@@ -200,7 +237,9 @@ class ChunkWriter(Writer):
     background=True compresses a finished chunk on a worker thread (zstd lets go of the GIL: ~0.8 ms a
     frame off the main thread, tools/bench_recorders.py) while its lane fills a second buffer; at most one
     chunk is in flight, written in order when done (`poll()`, called once a frame), before the next one goes,
-    or at finish(). A killed run can so lose the chunk in flight too (written a frame after it closed)."""
+    or at finish(). A killed run can so lose the chunk in flight too (written a frame after it closed).
+    It also writes the Payloads (the images) into the chunk on a second worker, a frame's in one batch once
+    `start_fills()` is called (the caller meanwhile goes on; ChunkBuffer waits before the bytes are read)."""
 
     def __init__(self, output: Any, chunk_size: int = 8 << 20, level: int = ZSTD_LEVEL,
                  background: bool = True) -> None:
@@ -208,7 +247,8 @@ class ChunkWriter(Writer):
         for name in ("chunk_builder", "statistics", "record_builder", "stream", "chunk_indices"):
             if not hasattr(self, f"_Writer__{name}"):
                 raise RuntimeError(f"mcap Writer has no {name} (mcap version changed?)")
-        self._lanes = ChunkLanes(chunk_size)
+        self._filler = ThreadPoolExecutor(1, thread_name_prefix="mcap-fill") if background else None
+        self._lanes = ChunkLanes(chunk_size, self._filler)
         self._Writer__chunk_builder = self._lanes
         self._stats = self._Writer__statistics
         self._chunk_size = chunk_size
@@ -252,8 +292,13 @@ class ChunkWriter(Writer):
         try:
             super().finish()
         finally:
-            if self._pool is not None:
-                self._pool.shutdown()
+            for pool in (self._pool, self._filler):
+                if pool is not None:
+                    pool.shutdown()
+
+    def start_fills(self) -> None:
+        """Give the Payloads added so far to the filler thread (a frame's images in one job)."""
+        self._lanes.start_fills()
 
     def poll(self) -> None:
         """Write the chunk in flight if it is compressed by now."""

@@ -166,7 +166,18 @@ def recovered(path: Path, frames: int, why: str) -> None:
                   stacklevel=3)
 
 
-__all__ = ["RecoveredWarning", "read_field", "read_fields", "read_recording"]
+def recording_files(path: str | Path) -> list[Path]:
+    """The files of the recording `path` names: a segmented .rrd's segments in order (given any of them,
+    rrd_segments), else the file itself."""
+    path = Path(path)
+    if kind(path) != "rrd":
+        return [path]
+    from .rrd_segments import segment_paths
+
+    return segment_paths(path)
+
+
+__all__ = ["RecoveredWarning", "read_field", "read_fields", "read_recording", "recording_files"]
 
 
 def list_streams(path: str | Path) -> dict[str, int]:
@@ -188,14 +199,17 @@ def list_streams(path: str | Path) -> dict[str, int]:
             counts = summary.statistics.channel_message_counts
             return {ch.topic: counts.get(cid, 0) for cid, ch in sorted(summary.channels.items())}
         from .rrd_reader import open_store
+        from .rrd_segments import segment_paths
 
-        store, out = open_store(path), {}
-        # A finished file's manifest lists its chunks ("<entity> rows=… static=…"): no chunk is decoded,
-        # so damaged image chunks cannot abort the process (rerun's decoder panics on some of them).
-        entities = ([line.split(" rows=", 1)[0] for line in store.summary().splitlines()]
-                    if hasattr(store, "summary") else [chunk.entity_path for chunk in store.stream()])
-        for entity in entities:
-            out[entity] = out.get(entity, 0) + 1
+        out = {}
+        for segment in segment_paths(path):  # every file of a segmented run, summed
+            store = open_store(segment)
+            # A finished file's manifest lists its chunks ("<entity> rows=… static=…"): no chunk is decoded,
+            # so damaged image chunks cannot abort the process (rerun's decoder panics on some of them).
+            entities = ([line.split(" rows=", 1)[0] for line in store.summary().splitlines()]
+                        if hasattr(store, "summary") else [chunk.entity_path for chunk in store.stream()])
+            for entity in entities:
+                out[entity] = out.get(entity, 0) + 1
         return dict(sorted(out.items()))
     except InputError:
         raise

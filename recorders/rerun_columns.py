@@ -164,6 +164,12 @@ class PendingColumns:
         values.append(value)
         self._bytes[entity] += nbytes
 
+    def replace_last(self, entity: str, value: Any, nbytes: int = 0) -> None:
+        """Put `value` in place of `entity`'s last queued value (one added before it was made), adding its
+        `nbytes`."""
+        self._rows[entity][3][-1] = value
+        self._bytes[entity] += nbytes
+
     def add_row(self, entity: str, build: Callable[[RowBuffer], Any], frame: int, time_s: float,
                 row_bytes: int, max_bytes: int) -> np.ndarray:
         """Queue one image row of `entity` and return its `row_bytes` bytes to fill: the entity's rows lie

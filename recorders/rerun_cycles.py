@@ -5,6 +5,9 @@ The run's file is re-streamed chunk by chunk into a new .rrd with the SAME appli
 blueprint that adds a gait-cycle tab to the run's layout; the result is checked with `rerun rrd verify`
 and replaces the original atomically. (Appending is not possible: `rerun rrd route` concatenates
 without a footer, and the readers need the footer; `rerun rrd merge` holds the whole file in memory.)
+A run written as segment files (rrd_segments) gets the series in its first file and the new layout in every
+file (the viewer keeps one layout per application, whichever file it read last): all are rewritten and
+checked before any replaces its original.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from tracker.errors import InputError
 
 from .rerun_sink import blueprint
 from .rrd_reader import open_store
+from .rrd_segments import segment_paths
 
 ROOT = "/gait_cycle"
 TIMELINE = "gait_cycle_pct"
@@ -78,39 +82,54 @@ def verify(path: Path) -> None:
 
 
 def merge_cycle_series(rrd: str | Path, series: list[CycleSeries]) -> None:
-    """Replace `rrd` by itself plus `series` (earlier /gait_cycle data dropped), same recording id."""
-    rrd = Path(rrd)
-    verify(rrd)  # in its own process: a damaged chunk can make rerun's decoder panic, not raise
+    """Replace `rrd` (every file of its run) by itself plus `series` (earlier /gait_cycle data dropped), same
+    recording id."""
+    paths = segment_paths(rrd)
+    for path in paths:
+        verify(path)  # in its own process: a damaged chunk can make rerun's decoder panic, not raise
+    layout = cycle_blueprint(series)
+    rewritten: list[Path] = []
+    try:
+        for k, path in enumerate(paths):
+            rewritten.append(path.with_name(f".{path.name}.{os.getpid()}.tmp"))
+            rewrite(path, rewritten[-1], layout, series if k == 0 else [])
+        for tmp, path in zip(rewritten, paths, strict=True):
+            os.replace(tmp, path)
+    finally:
+        for tmp in rewritten:
+            tmp.unlink(missing_ok=True)
+
+
+def rewrite(rrd: Path, tmp: Path, layout: rrb.Blueprint, series: list[CycleSeries]) -> None:
+    """`rrd` re-streamed into `tmp` (same application and recording id) with `layout`, without earlier
+    /gait_cycle data, plus `series`; checked with `rerun rrd verify`."""
     store = open_store(rrd)  # InputError for a file without footer
     entries = RrdReader(rrd).recordings()
     if not entries:
         raise InputError(rrd, "no recording in this .rrd")
     entry = entries[0]
-    tmp = rrd.with_name(f".{rrd.name}.{os.getpid()}.tmp")
-    try:
-        rec = rr.RecordingStream(entry.application_id, recording_id=entry.recording_id, send_properties=False)
-        rec.set_log_time_enabled(False)
-        rec.set_log_tick_enabled(False)
-        rec.save(tmp, default_blueprint=cycle_blueprint(series))
-        for k, chunk in enumerate(store.stream().filter(content=["/**", f"-{ROOT}/**"])):
-            rec.send_chunks(chunk)
-            if k % FLUSH_EVERY == FLUSH_EVERY - 1:
-                rec.flush()
-        log_series(rec, series)
-        rec.flush()
-        rec.disconnect()
-        del store
-        verify(tmp)
-        os.replace(tmp, rrd)
-    finally:
-        tmp.unlink(missing_ok=True)
+    rec = rr.RecordingStream(entry.application_id, recording_id=entry.recording_id, send_properties=False)
+    rec.set_log_time_enabled(False)
+    rec.set_log_tick_enabled(False)
+    rec.save(tmp, default_blueprint=layout)
+    for k, chunk in enumerate(store.stream().filter(content=["/**", f"-{ROOT}/**"])):
+        rec.send_chunks(chunk)
+        if k % FLUSH_EVERY == FLUSH_EVERY - 1:
+            rec.flush()
+    log_series(rec, series)
+    rec.flush()
+    rec.disconnect()
+    del store
+    verify(tmp)
 
 
 def read_cycle_series(rrd: str | Path) -> dict[str, np.ndarray]:
-    """entity → the 101 values logged on gait_cycle_pct (NaN where a percent has none)."""
-    store = open_store(Path(rrd))
+    """entity → the 101 values logged on gait_cycle_pct (NaN where a percent has none), from every file of
+    the run."""
     out: dict[str, np.ndarray] = {}
-    for ch in store.stream().filter(content=f"{ROOT}/**", is_static=False):
+    chunks = (ch for path in segment_paths(rrd) for ch in open_store(path).stream().filter(
+        content=f"{ROOT}/**", is_static=False))
+    for ch in chunks:
         batch = ch.to_record_batch()
         if TIMELINE not in batch.column_names or "Scalars:scalars" not in batch.column_names:
             continue

@@ -5,6 +5,9 @@ Timelines: `frame` (sequence) and `video_time` (duration). Rows are queued and s
 (rerun_columns; images written in place into one buffer per entity and chunk): every `flush_every` frames when
 given, else after as much video as is already in the file (1, 2, 4, 8, 16 s…), at most `flush_seconds` (30);
 between flushes, an image entity whose queued rows reach `chunk_bytes` (6 MB) is sent on its own, one a frame.
+A frame's JPEG, class-id masks and float16 fields are made on an encoder thread (OpenCV and numpy let go of
+the GIL) while the caller queues the rest and goes on, e.g. to the MCAP: the flush and size checks of a frame
+run when the next frame comes (or at close), after its images are done, so they decide as before.
 Every chunk's footer entry stays in memory until close (~3.2 KB, tools/bench_recorders.py --footer-cost), the
 one part of the sink's memory that grows with the run (--long: everything else stays flat), so chunks are
 few: ~0.09 a frame (10-s flushes and 4 MB image chunks, sent together when full, made 0.17; 6 MB images are
@@ -13,11 +16,18 @@ few: ~0.09 a frame (10-s flushes and 4 MB image chunks, sent together when full,
 made 0.06-0.08 chunks a frame with 60-s flushes but raised the peak ~55 MB. The angles are 4 entities of
 many series (names.ANGLE_GROUPS). A killed run loses at most half its video, and at most
 `flush_seconds` of it (the .mcap, flushed every second, keeps more).
+Those footer entries are freed only when their file is closed, so a long run is written as segment files of
+`segment_minutes` of video (rrd_segments: `<name>.rrd`, `<name>.part002.rrd`, …) of one recording id, each
+with the layout and every static row, closed (footer written, its memory freed) when the next one starts.
+Five minutes by default: a segment's footer then holds ~3 MB (0.1 chunk a frame × 3.2 KB × 9,000 frames),
+under the noise of the process's resident memory, while an hour of video is 12 files of ~130 MB. Over 72,000
+frames (--long 72000 --sinks rrd) the settled resident memory grew 0.79 KB a frame in one file, 0.06 in 8.
 """
 
 from __future__ import annotations
 
 import uuid
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +37,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from tracker import figure
+from tracker.errors import InputError
 from tracker.tracking import FrameResult
 
 from . import names
@@ -45,6 +56,7 @@ from .rerun_columns import (
     text_log_columns,
     to_float16,
 )
+from .rrd_segments import first_segment, later_segments, segment_path
 
 PREDICTED_CLASS, FITTED_CLASS, SILHOUETTE_CLASS, SKELETON_CLASS = 1, 2, 3, 4
 STICKS = {names.STICK_PREDICTED: (PREDICTED_CLASS, 1.5), names.STICK_FITTED: (FITTED_CLASS, 2.0)}  # radius
@@ -53,6 +65,7 @@ PREDICTED_RGB, FITTED_RGB = (255, 200, 0), (0, 220, 255)
 ANGLE_INDEX = {g: np.array([2 * names.ANGLE_NAMES.index(n) + names.WHICH.index(w)
                             for n, w in names.angle_series(g)]) for g in names.ANGLE_GROUPS}
 FIRST_FLUSH_S = 1.0  # video seconds in the file before the first flush (then the interval doubles)
+SEGMENT_MINUTES = 5.0  # video in one .rrd file before the next segment starts (module docstring)
 
 
 # Limb colours of the gait report (analysis/plots.py): a blue, b orange, the rest dark grey.
@@ -132,9 +145,11 @@ class RerunRecorder(Recorder):
     def __init__(self, path: str | Path, flush_every: int | None = None, flush_seconds: float = 30.0,
                  chunk_bytes: int = 6 << 20, jpeg_quality: int = 90, recording_id: str | None = None,
                  serve: tuple[int, int] | None = None, connect: str | None = None,
-                 live_every: int = 3) -> None:
+                 live_every: int = 3, segment_minutes: float | None = SEGMENT_MINUTES) -> None:
         """flush_every=N: write the file every N frames instead of the doubling schedule capped at
         `flush_seconds` of video; chunk_bytes bounds the rows an image entity queues.
+        segment_minutes: video a file holds before the next segment file starts (None: one file however
+        long the run); parts of an earlier run of the same name are removed.
         serve=(grpc port, web port): also stream live to a web viewer served on 127.0.0.1;
         connect=URL: also stream to a running viewer (e.g. rerun+http://127.0.0.1:9876/proxy). The live
         stream is a second RecordingStream of the same recording sent every `live_every` frames, so the
@@ -144,8 +159,17 @@ class RerunRecorder(Recorder):
                              f"got {flush_every}, {live_every}")
         if not flush_seconds > 0 or chunk_bytes < 1:
             raise ValueError(f"flush_seconds and chunk_bytes must be > 0, got {flush_seconds}, {chunk_bytes}")
-        self.path = Path(path)
+        if segment_minutes is not None and not segment_minutes > 0:
+            raise ValueError(f"segment_minutes must be > 0 (or None: one file), got {segment_minutes}")
+        self.path = Path(path)  # the first segment: the run's name
+        if first_segment(self.path) != self.path:
+            raise InputError(self.path, "a run's name must not end in .partNNN (the name of a later segment)")
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        for stale in later_segments(self.path):  # this run replaces the earlier one of its name, all of it
+            stale.unlink()
+        self.paths = [self.path]  # the segment files written so far
+        self.segment_minutes = segment_minutes
+        self._in_segment = 0  # frames written into the current segment
         self.flush_every = flush_every
         self.flush_seconds = flush_seconds
         self.chunk_bytes = chunk_bytes
@@ -153,10 +177,9 @@ class RerunRecorder(Recorder):
         self._flushed = self._queued = 0  # frames in the file / waiting for the next flush
         self.chunks = 0  # chunks sent so far (each holds a footer entry in memory until close)
         self.jpeg_quality = jpeg_quality
-        recording_id = recording_id or str(uuid.uuid4())
-        self.rec = rr.RecordingStream("stickgait", recording_id=recording_id)
-        self.rec.set_log_time_enabled(False)
-        self.rec.set_sinks(rr.FileSink(self.path), default_blueprint=blueprint())
+        self.recording_id = recording_id = recording_id or str(uuid.uuid4())
+        self._meta_text: str | None = None
+        self.rec = self._file_stream(self.path, first=True)
         sinks: list = []
         if serve is not None:
             sinks.append(rr.GrpcServerSink(bind_ip="127.0.0.1", port=serve[0]))
@@ -175,12 +198,46 @@ class RerunRecorder(Recorder):
             # '+' in a query string would read as a space
             self.viewer_url = f"http://127.0.0.1:{serve[1]}/?url={grpc.replace('+', '%2B')}"
         self.pending = PendingColumns()
-        self._formats: dict[str, tuple] = {}  # entity → (shape, dtype) of its images, logged once
+        self._encoder = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rrd-encode")
+        self._job: Future | None = None  # the last frame's images being made (JPEG bytes when done)
+        self._formats: dict[str, tuple] = {}  # entity → (archetype, shape, dtype) of its images, logged once
         self._last: tuple[int, float] | None = None  # frame and time of the last row written
         self._closed = False
         self._start_text: str | None = None
         for rec in self._streams:
             self._static(rec)
+
+    def _file_stream(self, path: Path, first: bool) -> rr.RecordingStream:
+        """A stream of the run's recording into the file `path` (later segments send no recording properties:
+        the first file's are the recording's)."""
+        rec = rr.RecordingStream("stickgait", recording_id=self.recording_id, send_properties=first)
+        rec.set_log_time_enabled(False)
+        rec.set_sinks(rr.FileSink(path), default_blueprint=blueprint())
+        return rec
+
+    def segment_frames(self) -> int:
+        """Frames a segment file holds (0: no limit)."""
+        if self.segment_minutes is None:
+            return 0
+        return max(1, round(self.segment_minutes * 60 * self.fps))
+
+    def _next_segment(self) -> None:
+        """Close the current file (footer written, its memory freed) and continue in the next segment, which
+        gets the layout, every static row (metadata and image formats included) before any frame."""
+        self.flush()
+        self.rec.disconnect()
+        path = segment_path(self.path, len(self.paths) + 1)
+        self.paths.append(path)
+        self.rec = self._file_stream(path, first=False)
+        self._streams[0] = self.rec
+        self._static(self.rec)
+        if self._meta_text is not None:
+            self.rec.log(names.META, rr.TextDocument(self._meta_text), static=True)
+        for entity, (archetype, shape, dtype) in self._formats.items():
+            self.rec.log(entity, archetype.from_fields(format=image_format(np.empty(shape, dtype))),
+                         static=True)
+        self.rec.flush()
+        self._in_segment = 0
 
     def _static(self, rec: rr.RecordingStream) -> None:
         rec.log("/video", annotation_context(), static=True)
@@ -205,8 +262,9 @@ class RerunRecorder(Recorder):
 
     def begin(self, meta: dict[str, Any]) -> None:
         """Store the run metadata as static JSON text at /meta."""
+        self._meta_text = dumps(meta)
         for rec in self._streams:
-            rec.log(names.META, rr.TextDocument(dumps(meta)), static=True)
+            rec.log(names.META, rr.TextDocument(self._meta_text), static=True)
         if meta.get("fps"):
             self.fps = float(meta["fps"])
         # Logged at the first frame's time: a line without time would be static, and a static row hides
@@ -222,24 +280,29 @@ class RerunRecorder(Recorder):
             self.live_pending.add(entity, build, frame, time_s, value)
 
     def write(self, result: FrameResult, frame: np.ndarray) -> None:
-        """Queue every product of one frame; every `flush_every` frames they go to the file as chunks."""
+        """Queue every product of one frame (its images made on the encoder thread); the rows go to the file
+        as chunks at the flushes (every `flush_every` frames, or the doubling schedule)."""
+        self._settle()  # the previous frame's images are done: its flush and size checks
         front, i, t = result.front, result.index, result.time_s
         add = self._add
+        if self._in_segment == self.segment_frames() > 0:  # the segment is full and the run goes on
+            self._next_segment()
         if self._start_text is not None:
             add(names.LOG, text_log_columns, i, t, (self._start_text, "INFO"))
             self._start_text = None
-        encoded = jpeg(frame, self.jpeg_quality)
-        add(names.FRAME, jpeg_columns, i, t, encoded, len(encoded))
+        add(names.FRAME, jpeg_columns, i, t, b"", 0)  # its JPEG comes from the encoder (_wait)
+        masks, fields = [], []
         for entity, mask, cls in ((names.SILHOUETTE, front.silhouette, SILHOUETTE_CLASS),
                                   (names.SKELETON, front.skeleton, SKELETON_CLASS)):
             src = mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)
-            row = self._image_row(entity, rr.SegmentationImage, segmentation_buffer_columns, i, t, src)
-            np.multiply(src, np.uint8(cls), out=row)  # class ids: the annotation context colours them
+            masks.append((src, cls, self._image_row(entity, rr.SegmentationImage, segmentation_buffer_columns,
+                                                    i, t, src)))
         potential = front.potential if front.potential is not None else front.potential_squared
         for entity, field in ((names.SIGMA, front.sigma), (names.POTENTIAL, potential)):
             if field is not None:
-                to_float16(field, self._image_row(entity, rr.DepthImage, depth_buffer_columns, i, t, field,
-                                                  np.float16))
+                row = self._image_row(entity, rr.DepthImage, depth_buffer_columns, i, t, field, np.float16)
+                fields.append((field, row))
+        self._job = self._encoder.submit(self._encode, frame, masks, fields)
         for k, table in enumerate(result.tables or []):
             add(names.dp(k), depth_columns, i, t, np.asarray(table, dtype=np.float32))
         if result.predicted is not None:
@@ -253,10 +316,37 @@ class RerunRecorder(Recorder):
         add(names.LOG, text_log_columns, i, t, (text, level))
         self.frames += 1
         self._queued += 1
+        self._in_segment += 1
         self._last = (i, t)
+
+    def _encode(self, frame: np.ndarray, masks: list, fields: list) -> bytes:
+        """On the encoder thread: the frame's JPEG (returned), the masks as class ids and the fields as
+        float16 written into their queued rows."""
+        encoded = jpeg(frame, self.jpeg_quality)
+        for src, cls, row in masks:
+            np.multiply(src, np.uint8(cls), out=row)  # class ids: the annotation context colours them
+        for field, row in fields:
+            to_float16(field, row)
+        return encoded
+
+    def _wait(self) -> bool:
+        """Wait for the last frame's images and queue its JPEG; False if nothing was being made."""
+        if self._job is None:
+            return False
+        encoded, self._job = self._job.result(), None
+        self.pending.replace_last(names.FRAME, encoded, len(encoded))
+        if self.live is not None:
+            self.live_pending.replace_last(names.FRAME, encoded)
+        return True
+
+    def _settle(self) -> None:
+        """The checks after a frame, once its images are done: the live send every `live_every` frames,
+        then a flush when due, else the image entity that queued `chunk_bytes` goes out."""
+        if not self._wait():
+            return
         if self.live is not None and self.frames % self.live_every == 0:
             self.live_pending.send(self.live)  # chunks go out at once: no batcher to wait for
-        if self._queued >= self.flush_interval():
+        if self._queued >= self.flush_interval() or self._in_segment == self.segment_frames():
             self.flush()
         else:
             self._send_full()
@@ -289,7 +379,7 @@ class RerunRecorder(Recorder):
     def _one_format(self, entity: str, archetype: type, shape: tuple, dtype: np.dtype) -> None:
         """Log the format of `entity`'s images once, static (the frame size is fixed for a run; a static
         value would hide a different per-row one, so a change is refused)."""
-        key = (shape, dtype)
+        key = (archetype, shape, dtype)
         known = self._formats.setdefault(entity, key)
         if known is key:  # first image: its format goes into the file before any of its rows
             for rec in self._streams:
@@ -297,7 +387,7 @@ class RerunRecorder(Recorder):
                         static=True)
                 rec.flush()
         elif known != key:
-            raise ValueError(f"{entity}: image size changed within a run, {known[0]} → {shape}")
+            raise ValueError(f"{entity}: image size changed within a run, {known[1]} → {shape}")
 
     def flush_interval(self) -> int:
         """Frames to queue before the next flush: `flush_every`, or as many as are in the file (at least
@@ -309,6 +399,7 @@ class RerunRecorder(Recorder):
 
     def flush(self) -> None:
         """Send the queued rows (one chunk per entity) and wait until they are in the file."""
+        self._wait()
         self.chunks += self.pending.send(self.rec)
         self.rec.flush()
         self._flushed += self._queued
@@ -332,6 +423,10 @@ class RerunRecorder(Recorder):
         if self._closed:
             return
         self._closed = True
+        try:
+            self._settle()
+        finally:
+            self._encoder.shutdown()
         text = f"run finished: {self.frames} frames"
         if self._last is not None:  # at the last frame's time, like every frame's log line
             self._add(names.LOG, text_log_columns, *self._last, (text, "INFO"))

@@ -2,7 +2,8 @@
 
 Chunks are filtered by entity before anything is collected, so images are never decoded for the table.
 A .rrd without its footer (the writer was killed) is read up to its last complete message; a warning says
-how many frames were recovered (readers.RecoveredWarning).
+how many frames were recovered (readers.RecoveredWarning). A run written as segment files (rrd_segments) is
+read whole from any of its files: the tables concatenated in frame order, a field from the file holding it.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from tracker.tracking import STATUSES
 
 from . import names
 from .readers import build_table, recovered
+from .rrd_segments import segment_paths
 
 # rerun.datatypes.ChannelDatatype codes of the image formats stickgait logs.
 CHANNEL_DTYPES = {6: np.uint8, 33: np.float16, 34: np.float32, 35: np.float64}
@@ -154,7 +156,49 @@ def fitted_angles(series: dict[str, dict[str, np.ndarray]]) -> dict[str, dict[in
 
 
 def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The poses table and run metadata of a .rrd."""
+    """The poses table and run metadata of a .rrd: of the whole run when it is one of several segments
+    (frames in order; incomplete if a segment is, e.g. the last one of a killed run)."""
+    tables, meta, problems, segments = [], None, [], []
+    paths = segment_paths(path)
+    for k, segment in enumerate(paths):
+        try:
+            table, seg_meta, problem = segment_table(segment)
+        except InputError:
+            if k == 0 or not killed(segment):
+                raise
+            table, seg_meta, problem = None, {}, f"{segment.name}: no complete frame"  # killed as it began
+        tables += [table] if table is not None else []
+        meta = seg_meta if meta is None else meta
+        problems += [problem] if problem else []
+        f = table["frame"].astype(int).tolist() if table is not None else []
+        segments.append({"file": segment.name, "bytes": segment.stat().st_size, "frames": len(f),
+                         "first_frame": f[0] if f else None, "last_frame": f[-1] if f else None,
+                         "complete": problem is None})
+    table = {c: np.concatenate([t[c] for t in tables]) for c in tables[0]} if len(tables) > 1 else tables[0]
+    order = np.argsort(table["frame"], kind="stable")
+    if (np.diff(order) != 1).any():
+        table = {c: v[order] for c, v in table.items()}
+    meta["complete"] = not problems
+    meta["frames_read"] = len(table["frame"])
+    if len(paths) > 1:
+        meta["segments"] = segments  # the files of the run, for `stickgait inspect`
+    if problems:
+        recovered(path, len(table["frame"]), "; ".join(problems))
+    return table, meta
+
+
+def killed(path: Path) -> bool:
+    """Whether a .rrd file is one a killed writer left (no footer; maybe not even a whole first message)."""
+    try:
+        return isinstance(open_rrd(path), RecoveredRrd)
+    except InputError:
+        return path.stat().st_size < FILE_HEADER
+    except (RuntimeError, ValueError):
+        return False
+
+
+def segment_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any], str | None]:
+    """(table, metadata, None or what is incomplete) of one .rrd file."""
     store = open_rrd(path)
     complete = not isinstance(store, RecoveredRrd)
     meta: dict[str, Any] = {}
@@ -182,11 +226,29 @@ def read_rrd_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     table = build_table(np.array(frames), sticks["time_ns"][keep] / 1e9, status,
                         np.array([per[names.ENERGY][f] for f in frames]), nodes,
                         {n: np.array([per[n][f] for f in frames]) for n in names.ANGLE_NAMES})
-    meta["complete"] = complete
-    meta["frames_read"] = len(frames)
-    if not complete:
-        recovered(path, len(frames), store.problem)
-    return table, meta
+    return table, meta, None if complete else f"{path.name}: {store.problem}"
+
+
+def segment_frame_range(store) -> tuple[int, int] | None:
+    """(first, last) frame of one file's /track/status rows (a few small chunks), None if it has none."""
+    chunks = store.stream().filter(content=names.STATUS, is_static=False)
+    spans = [(int(f.min()), int(f.max())) for ch in chunks
+             if len(f := ch.to_record_batch().column("frame").to_numpy())]
+    return (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None
+
+
+def stores_holding(path: Path, frames: set[int]):
+    """(store, that file's frames among `frames`) of each file of the run holding any of them, in order."""
+    paths = segment_paths(path)
+    for segment in paths:
+        store = open_rrd(segment)
+        span = segment_frame_range(store) if len(paths) > 1 else None
+        if len(paths) == 1 or span is None:
+            yield store, set(frames)
+            continue
+        inside = {f for f in frames if span[0] <= f <= span[1]}
+        if inside:
+            yield store, inside
 
 
 def static_formats(store, entity: str) -> dict[str, dict]:
@@ -203,17 +265,10 @@ def static_formats(store, entity: str) -> dict[str, dict]:
 
 def read_rrd_field(path: Path, entity: str, frame: int) -> np.ndarray:
     """One logged image of frame `frame`: JPEG frame (BGR), mask (bool), field / DP table (as logged)."""
-    store = open_rrd(path)
-    formats = static_formats(store, entity)
-    for ch in store.stream().filter(content=entity, is_static=False):
-        batch = ch.to_record_batch()
-        rows = np.flatnonzero(batch.column("frame").to_numpy() == frame)
-        if not len(rows):
-            continue
-        image = decode_row(batch, int(rows[-1]), formats)
-        if image is not None:
-            return image
-    raise InputError(path, f"no {entity} at frame {frame}")
+    got = read_rrd_fields(path, entity, [frame])
+    if frame not in got:
+        raise InputError(path, f"no {entity} at frame {frame}")
+    return got[frame]
 
 
 def read_rrd_fields(path: Path, entity: str, frames: Iterable[int]) -> dict[int, np.ndarray]:
@@ -222,15 +277,18 @@ def read_rrd_fields(path: Path, entity: str, frames: Iterable[int]) -> dict[int,
     wanted, out = {int(f) for f in frames}, {}
     if not wanted:
         return out
-    store = open_rrd(path)
-    formats = static_formats(store, entity)
-    for ch in store.stream().filter(content=entity, is_static=False):
-        batch = ch.to_record_batch()
-        column = batch.column("frame").to_numpy()
-        for frame in sorted((wanted - out.keys()) & set(column.tolist())):
-            image = decode_row(batch, int(np.flatnonzero(column == frame)[-1]), formats)
-            if image is not None:
-                out[frame] = image
+    for store, here in stores_holding(path, wanted):
+        formats, found = static_formats(store, entity), {}
+        for ch in store.stream().filter(content=entity, is_static=False):
+            batch = ch.to_record_batch()
+            column = batch.column("frame").to_numpy()
+            for frame in sorted((here - found.keys()) & set(column.tolist())):
+                image = decode_row(batch, int(np.flatnonzero(column == frame)[-1]), formats)
+                if image is not None:
+                    found[frame] = image
+            if len(found) == len(here):
+                break
+        out.update(found)
         if len(out) == len(wanted):
             break
     return {k: out[k] for k in sorted(out)}

@@ -1,4 +1,5 @@
-"""An interrupted `stickgait track` (Ctrl-C or SIGTERM) leaves recordings that open and hold every frame."""
+"""An interrupted `stickgait track` (Ctrl-C or SIGTERM) leaves recordings that open and hold every frame; a
+killed one (SIGKILL) leaves files the readers recover. The .rrd as one file and as segment files."""
 
 from __future__ import annotations
 
@@ -13,10 +14,12 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from recorders.readers import read_recording
+from recorders.readers import read_recording, recording_files
 from tracker.scene import SceneParams, render_scene, write_scene
 
 RERUN = Path(shutil.which("rerun") or Path(sys.executable).with_name("rerun"))
+SEGMENT = 20  # frames of a .rrd segment where the run is split (--rrd-segment-minutes), at the scene's 30 fps
+SEGMENTED = ("--rrd-segment-minutes", str(SEGMENT / 30 / 60))
 
 
 @pytest.fixture(scope="module")
@@ -26,9 +29,10 @@ def long_scene(tmp_path_factory):
     return out
 
 
-def track_until(scene_dir: Path, out: Path, rows: int) -> subprocess.Popen:
+def track_until(scene_dir: Path, out: Path, rows: int, *options: str) -> subprocess.Popen:
     """Start `stickgait track` on a scene and return once its poses table has `rows` rows."""
-    cmd = [sys.executable, "-m", "stickgait", "track", str(scene_dir), "--out", str(out), "--name", "run"]
+    cmd = [sys.executable, "-m", "stickgait", "track", str(scene_dir), "--out", str(out), "--name", "run",
+           *options]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     csv = out / "run.poses.csv"
     deadline = time.monotonic() + 120
@@ -40,9 +44,18 @@ def track_until(scene_dir: Path, out: Path, rows: int) -> subprocess.Popen:
     return proc
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupted_run_keeps_every_frame(long_scene, tmp_path, sig):
-    proc = track_until(long_scene, tmp_path, 15)
+def verify(path: Path) -> None:
+    cmd = ["rrd", "verify"] if path.suffix == ".rrd" else ["mcap", "check"]
+    done = subprocess.run([str(RERUN), *cmd, str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+@pytest.mark.parametrize(("sig", "segmented"), [(signal.SIGINT, False), (signal.SIGTERM, False),
+                                                (signal.SIGTERM, True)])  # both signals stop alike
+def test_interrupted_run_keeps_every_frame(long_scene, tmp_path, sig, segmented):
+    """Stopped after ≥ 15 frames (≥ 45 with .rrd segments of 20 frames: three files or more), every file
+    is complete, holds every frame recorded, and passes the rerun CLI's checks, each .rrd segment too."""
+    proc = track_until(long_scene, tmp_path, 45 if segmented else 15, *(SEGMENTED if segmented else ()))
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -53,13 +66,13 @@ def test_interrupted_run_keeps_every_frame(long_scene, tmp_path, sig):
         frames[suffix] = table["frame"]
         assert meta.get("complete", True), suffix
     n = len(frames[".poses.csv"])
-    assert 15 <= n < 240
+    assert (45 if segmented else 15) <= n < 240
     for suffix, got in frames.items():
         assert np.array_equal(got, np.arange(n)), suffix
-    for cmd, suffix in ((["rrd", "verify"], ".rrd"), (["mcap", "check"], ".mcap")):
-        done = subprocess.run([str(RERUN), *cmd, str(tmp_path / f"run{suffix}")], capture_output=True,
-                              text=True, timeout=120)
-        assert done.returncode == 0, done.stdout + done.stderr
+    segments = recording_files(tmp_path / "run.rrd")
+    assert len(segments) == (-(-n // SEGMENT) if segmented else 1), [p.name for p in segments]
+    for path in [*segments, tmp_path / "run.mcap"]:
+        verify(path)
 
 
 def test_killed_run_leaves_files_the_readers_recover(long_scene, tmp_path):
@@ -94,3 +107,31 @@ def test_killed_run_leaves_files_the_readers_recover(long_scene, tmp_path):
         shown = run_cli("inspect", tmp_path / f"run{suffix}")
         assert shown.returncode == 0, shown.stderr
         assert f"{n} frames" in shown.stdout and f"incomplete, {n} frames recovered" in shown.stdout
+
+
+def test_killed_segmented_run_keeps_its_closed_segments(long_scene, tmp_path):
+    """SIGKILL in the fourth .rrd segment (after ≥ 70 frames, segments of 20): the three closed segments are
+    complete files, the one being written holds its flushes (none yet: the next one would be at its end), so
+    whole segments come back, the run reads as incomplete and `stickgait inspect` says so."""
+    import warnings
+
+    from conftest import run_cli
+
+    proc = track_until(long_scene, tmp_path, 70, "--no-mcap", *SEGMENTED)
+    proc.kill()
+    proc.communicate(timeout=60)
+    poses, _ = read_recording(tmp_path / "run.poses.csv")
+    segments = recording_files(tmp_path / "run.rrd")
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        table, meta = read_recording(segments[-1])  # any segment gives the whole run
+    n = len(table["frame"])
+    assert n >= 60 and n % SEGMENT == 0 and np.array_equal(table["frame"], np.arange(n)), n
+    assert not meta["complete"] and [s["complete"] for s in meta["segments"]][:-1] == [True] * (n // SEGMENT)
+    np.testing.assert_array_equal(table["status"], poses["status"][:n])
+    for path in segments[:n // SEGMENT]:
+        verify(path)
+    shown = run_cli("inspect", tmp_path / "run.rrd")
+    assert shown.returncode == 0, shown.stderr
+    assert f"incomplete, {n} frames recovered" in shown.stdout
+    assert f"{len(segments)} segment files" in shown.stdout

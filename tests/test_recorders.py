@@ -407,9 +407,9 @@ def test_rrd_constant_components_are_logged_once(run):
 
 
 def test_mcap_chunks_compressed_in_the_background_make_the_same_file(run, tmp_path):
-    """Chunks compressed on the writer's worker thread (the default) are the bytes compressing each on the
-    calling thread writes, in the same order: full chunks (chunk_size 2 MB: ~2.5 frames) and those closed
-    by a flush (every 5 frames) alike."""
+    """Chunks compressed on the writer's worker thread, their images copied in on another (the default), are
+    the bytes doing both on the calling thread writes, in the same order: full chunks (chunk_size 2 MB: ~2.5
+    frames) and those closed by a flush (every 5 frames) alike."""
     from mcap.reader import make_reader
 
     scene, results, _ = run

@@ -1,8 +1,8 @@
 """Recorder sizes and speed: bytes and CPU time per frame of each format, and memory over a long run.
 
 Usage: python tools/bench_recorders.py [--long N [--sinks rrd,mcap,poses.csv] [--track [--size WxH]]
-                                        [--tracemalloc] [--pace FPS]] [--footer-cost N] [--repeat K]
-                                        [--frames N] [--zstd]
+                                        [--tracemalloc] [--pace FPS] [--rrd-segment-minutes M]]
+                                        [--footer-cost N] [--repeat K] [--frames N] [--zstd]
 Tracks the bundled 90-frame scene once (timed: tracking + recorders gives the fps of a real run on one
 core), then writes its results (--frames N: cycled to N frames a file) through each recorder alone (the
 MCAP with each frame format) and through all three at once, each K times (the fastest is printed: CPU time
@@ -15,7 +15,9 @@ With --long N, writes N frames (the 90 results cycled, renumbered) through the -
 frames in twelve windows, and its growth per frame, a least-squares line through the samples taken just
 after the sinks wrote their queues out (the .rrd's flushes, every 300th frame without one: the MCAP flushes
 every 30), from frame N/6 on (by then the .rrd's flush interval has reached its cap). Then the indexes that
-grow with the files, and how long the readers take over the long files.
+grow with the files (the .rrd's: its segment files, chunks and footers; the largest footer is what the sink
+held in memory at most), and how long the readers take over the long files. --rrd-segment-minutes M: the
+.rrd's segment length (default the recorder's, 5 minutes = 9,000 frames; 0: one file).
 --track tracks a looped treadmill scene (one stride, which repeats seamlessly) frame by frame instead, so the
 tracker's own memory is in the figure too (--size of its frames). --tracemalloc also traces Python's
 allocations: the Python heap's growth per frame and the call sites that grew most. --pace FPS spaces the
@@ -45,7 +47,7 @@ import numpy as np  # noqa: E402
 from recorders.base import FanOut  # noqa: E402
 from recorders.mcap_sink import McapRecorder  # noqa: E402
 from recorders.poses_recorder import PosesRecorder  # noqa: E402
-from recorders.readers import read_field, read_recording  # noqa: E402
+from recorders.readers import read_field, read_recording, recording_files  # noqa: E402
 from recorders.rerun_sink import RerunRecorder  # noqa: E402
 from recorders.rrd_reader import complete_prefix  # noqa: E402
 from tracker.evaluation import track_scene  # noqa: E402
@@ -53,6 +55,7 @@ from tracker.scene import SceneParams, render_scene  # noqa: E402
 from tracker.tracking import Tracker, TrackerParams  # noqa: E402
 
 MAKERS = {"rrd": RerunRecorder, "mcap": McapRecorder, "poses.csv": PosesRecorder}
+SEGMENTED = {"rrd"}  # sinks that take segment_minutes
 ALONE = {"rrd": RerunRecorder, "mcap": McapRecorder,
          "mcap png": lambda p: McapRecorder(p, frame_format="png"),
          "mcap jpeg": lambda p: McapRecorder(p, frame_format="jpeg"), "poses.csv": PosesRecorder}
@@ -186,6 +189,22 @@ def mcap_indexes(path: Path) -> str:
     return f"{chunks} chunks, summary {(path.stat().st_size - data_end) / 1e6:.2f} MB"
 
 
+def rrd_indexes(path: Path, n: int) -> str:
+    """Segment files, messages (chunks) and footers of a .rrd run: each chunk's footer entry is held in memory
+    until its file is closed, so the largest footer bounds what the sink held."""
+    files = recording_files(path)
+    messages, footers = [], []
+    for p in files:
+        end, count, _ = complete_prefix(p)
+        messages.append(count)
+        footers.append(p.stat().st_size - end)  # the end-of-stream message and the footer (its manifest)
+    big = int(np.argmax(footers))
+    return (f"rrd {len(files)} segment file(s), {sum(messages)} messages ({sum(messages) / n:.3f} a frame: "
+            f"chunks, each with an entry in its file's footer, held in memory until the file closes); "
+            f"footers {sum(footers) / 1e3:.0f} KB on disk ({sum(footers) / n:.0f} B/frame), the largest "
+            f"{footers[big] / 1e3:.0f} KB ({footers[big] / max(1, messages[big]):.0f} B a chunk)")
+
+
 def zstd_levels(results, scene, out: Path, levels: tuple[int, ...] = (1, 2, 3)) -> None:
     """Bytes and main-thread time per frame of compressing the .mcap's chunks of the scene at each zstd level
     with the writer's window (the fastest of 5 alternating passes; a ratio against the writer's own level)."""
@@ -233,7 +252,7 @@ def footer_cost(results, scene, out: Path, n: int, every: int = 5) -> None:
     for footer in (True, False):
         rr.FileSink = lambda path, footer=footer: real(path, write_footer=footer)  # the recorder's sink
         try:
-            rec = RerunRecorder(out / f"footer_{footer}.rrd", flush_every=every)
+            rec = RerunRecorder(out / f"footer_{footer}.rrd", flush_every=every, segment_minutes=None)
             marks = []
             with rec:
                 rec.begin({"input": "bench", "fps": 30.0})
@@ -271,7 +290,9 @@ def long_run(args, results, scene, out: Path) -> None:
     if args.tracemalloc:
         tracemalloc.start()
     start = rss_mb()
-    sink = FanOut(*(MAKERS[k](out / f"long.{k}") for k in kinds))
+    minutes = args.rrd_segment_minutes
+    options = {} if minutes is None else {"segment_minutes": minutes or None}
+    sink = FanOut(*(MAKERS[k](out / f"long.{k}", **(options if k in SEGMENTED else {})) for k in kinds))
     memory = Memory(step, args.tracemalloc)
     wall, cpu = write(sink, pairs, {"input": "bench", "fps": 30.0}, args.pace, memory)
     print(f"  memory growth from frame {n // 6} to {n}: {memory.growth(n // 6)}; before the run {start:.0f} "
@@ -282,14 +303,12 @@ def long_run(args, results, scene, out: Path) -> None:
         tracemalloc.stop()
     if not kinds:
         return
-    sizes = {k: (out / f"long.{k}").stat().st_size for k in kinds}
+    sizes = {k: sum(p.stat().st_size for p in recording_files(out / f"long.{k}")) for k in kinds}
     print("  files: " + ", ".join(f"{k} {v / 1e6:.0f} MB ({v / n / 1024:.1f} KiB/frame)"
                                   for k, v in sizes.items()))
     indexes = []
     if "rrd" in kinds:
-        _, messages, _ = complete_prefix(out / "long.rrd")
-        indexes.append(f"rrd {messages} messages ({messages / n:.3f} a frame: chunks, each with an entry in "
-                       f"the footer's manifest, held in memory until close)")
+        indexes.append(rrd_indexes(out / "long.rrd", n))
     if "mcap" in kinds:
         indexes.append(f"mcap {mcap_indexes(out / 'long.mcap')}")
     print("  indexes: " + "; ".join(indexes))
@@ -311,6 +330,8 @@ def main() -> None:
     ap.add_argument("--size", default="256x240", help="frame size of the --track scene (WxH)")
     ap.add_argument("--tracemalloc", action="store_true", help="trace the long run's Python allocations")
     ap.add_argument("--pace", type=float, default=0.0, help="space the long run's writes to this frame rate")
+    ap.add_argument("--rrd-segment-minutes", type=float, metavar="M",
+                    help="the long run's .rrd segment length (default the recorder's; 0: one file)")
     ap.add_argument("--footer-cost", type=int, default=0, metavar="N",
                     help="memory per .rrd chunk with and without rerun's footer (N frames, flushed every 5)")
     ap.add_argument("--repeat", type=int, default=3,
