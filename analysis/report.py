@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from analysis import plots
 from analysis.contact_sheet import write_contact_sheet
+from recorders.rrd_segments import first_segment
 from tracker.errors import InputError
 
 if TYPE_CHECKING:
@@ -63,8 +64,8 @@ class ReportPaths:
 
 
 def run_name(recording: Path) -> str:
-    """'walk' for walk.mcap, walk.rrd and walk.poses.csv."""
-    name = recording.name
+    """'walk' for walk.mcap, walk.rrd, walk.part004.rrd (a segment of walk.rrd) and walk.poses.csv."""
+    name = first_segment(recording).name
     for suffix in SUFFIXES:
         if name.lower().endswith(suffix):
             return name[: -len(suffix)]
@@ -274,9 +275,10 @@ class ReportResult:
 
 
 def sibling_rrd(recording: Path) -> Path | None:
-    """The run's .rrd: the recording itself, or `<name>.rrd` beside a .mcap / .poses.csv."""
+    """The run's .rrd (its first segment): the recording itself, or `<name>.rrd` beside a .mcap or a
+    .poses.csv."""
     if recording.name.lower().endswith(".rrd"):
-        return recording
+        return first_segment(recording)
     candidate = recording.with_name(run_name(recording) + ".rrd")
     return candidate if candidate.is_file() else None
 
