@@ -25,6 +25,7 @@ from tracker.figure import (
     stick_lengths,
     wrap_deg,
 )
+from tracker.gait_plausibility import ShankCost
 from tracker.stick_energy import bilinear, pair_energy_table, pair_rtol, stick_energy
 
 FREE = np.tile([-180.0, 180.0], (N_STICKS, 1))
@@ -403,9 +404,15 @@ def test_solve_subtrees_equals_solve_below_a_fixed_hip(seed, upper_from):
     descendants, and is infeasible exactly when solve is (fixed sticks out of range included)."""
     potential, areas, cons, unary = _legs_instance(seed, upper_from)
     costs = {9: lambda t: 0.01 * np.abs(t), 10: lambda t: 0.02 * t * t / 180.0}
-    for stick_costs in (None, costs):
-        full = solve(potential, areas, cons, unary=unary, stick_costs=stick_costs)
-        legs = solve_subtrees(potential, areas, cons, 6, unary=unary, stick_costs=stick_costs)
+    # costs that add themselves in place (the shanks' orientation cost), and a stick cache both share
+    shank = {k: ShankCost(float(SMALL_LENGTHS[k - 1])) for k in (9, 10)}
+    for stick_costs, cache in ((None, None), (costs, None), (shank, {})):
+        full = solve(potential, areas, cons, unary=unary, stick_costs=stick_costs, stick_cache=cache)
+        legs = solve_subtrees(potential, areas, cons, 6, unary=unary, stick_costs=stick_costs,
+                              stick_cache=cache)
+        if cache is not None:  # the tables solve left in the cache: the same legs as without it
+            alone = solve_subtrees(potential, areas, cons, 6, unary=unary, stick_costs=stick_costs)
+            assert np.array_equal(legs.nodes, alone.nodes, equal_nan=True) and legs.energy == alone.energy
         assert np.isfinite(full.energy) == np.isfinite(legs.energy)
         for k in range(7, N_NODES):
             assert np.array_equal(full.tables[k], legs.tables[k])

@@ -19,8 +19,10 @@ from tracker.tracking import prior_costs
 
 def _clear_caches() -> None:
     dp.clear_caches()
-    assert not (dp._GEOMETRY or dp._PAIR_INDEX or dp._SORTED or stick_energy._LERP)
-    assert stick_energy._lerp_held == stick_energy._window_held == dp._geometry_held == 0
+    assert not (dp._GEOMETRY or dp._PAIR_INDEX or dp._SORTED or dp._OUT_OF_RANGE or stick_energy._LERP
+                or stick_energy._LERP_BIG)
+    assert stick_energy._lerp_held == stick_energy._lerp_big_held == stick_energy._window_held == 0
+    assert dp._geometry_held == 0
 
 
 def _angles(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
@@ -68,6 +70,12 @@ def test_lerp_cache_gives_the_same_table():
     cold = pair_energy_table(potential, a.xs(), a.ys(), b.xs(), b.ys(), 17, 1.0, 30.0)
     warm = pair_energy_table(potential, a.xs(), a.ys(), b.xs(), b.ys(), 17, 1.0, 30.0)
     assert np.array_equal(cold, warm)
+    # a wide search's axis (a lost leg's, at a step of 4 px): its own small cache, the same table
+    wide = rng.random((100, 200)).astype(np.float32)
+    a, b = SearchArea((20.0, 10.0), 4.0, (3, 20)), SearchArea((4.0, 60.0), 4.0, (3, 40))
+    cold = pair_energy_table(wide, a.xs(), a.ys(), b.xs(), b.ys(), 40, 1.0, 50.0)
+    assert len(stick_energy._LERP_BIG) == 1 and stick_energy._lerp_big_held > stick_energy._LERP_MAX_ELEMENTS
+    assert np.array_equal(cold, pair_energy_table(wide, a.xs(), a.ys(), b.xs(), b.ys(), 40, 1.0, 50.0))
 
 
 def _problem(shift: tuple[float, float]):
@@ -197,6 +205,12 @@ def test_wrap_difference_is_wrap_deg_bit_for_bit(size):
     assert np.array_equal(_bits(dp._wrap_difference(theta, query)), _bits(wrap_deg(theta - query)))
     wide = rng.uniform(-500, 500, (7, size + 2000))  # outside ±180°: the general arithmetic
     assert np.array_equal(_bits(dp._wrap_difference(wide, query[:7])), _bits(wrap_deg(wide - query[:7])))
+    if size:  # differences all within ±180° (nothing to move by 360°), given as known or checked
+        near = np.concatenate([edges[np.abs(edges) < 90], rng.uniform(-90, 90, size)])[None, :]
+        close = np.clip(near.T[:40] + rng.uniform(-1e-13, 1e-13, (40, 1)), -90, 90)
+        for within in (False, True):
+            got = dp._wrap_difference(near, close, within)
+            assert np.array_equal(_bits(got), _bits(wrap_deg(near - close)))
 
 
 def test_samples_follow_their_definition():

@@ -25,6 +25,7 @@ from contextlib import contextmanager  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+import tracker.leg_separation as leg_separation_module  # noqa: E402
 import tracker.start as start_module  # noqa: E402
 import tracker.tracking as tracking_module  # noqa: E402
 from tracker import dp  # noqa: E402
@@ -88,6 +89,7 @@ def breakdown(scene) -> None:
         (tracking_module, "prior_costs", "prior costs"),
         (tracking_module, "solve", None), (tracking_module, "solve_subtrees", None),
         (start_module, "solve", None),
+        (leg_separation_module, "solve", None),  # a lost leg searched again (DP refit_other_leg)
         (FigureTracker, "swapped_copy", "crossing forks (copies)"),
         (FigureTracker, "snapshot", "crossing forks (copies)"),
     ]

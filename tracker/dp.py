@@ -53,6 +53,21 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
+class _once:
+    """functools.cached_property without its lock (Python 3.11 takes one on every first access, which
+    the tracker makes for ~50 new areas a frame): the value goes into the instance __dict__."""
+
+    def __init__(self, fn: Callable) -> None:
+        self.fn = fn
+        self.name = fn.__name__
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
+
+
 @dataclass(frozen=True)
 class SearchArea:
     """Candidate positions of one node: the grid origin + step·(col, row), rows × cols points."""
@@ -86,18 +101,25 @@ class SearchArea:
             self.__dict__["_integral"] = flag
         return flag
 
+    def __hash__(self) -> int:
+        """The fields' hash, as the dataclass's, kept (areas key the stick and geometry caches)."""
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = self.__dict__["_hash"] = hash((self.origin, self.step, self.shape))
+        return h
+
     # Computed once per area and only when asked for (the tracker asks many times per frame), stored
-    # outside the dataclass fields (cached_property writes the instance __dict__, frozen or not); the
-    # arrays are read-only so that no caller can change a shared copy.
-    @functools.cached_property
+    # outside the dataclass fields (in the instance __dict__, frozen or not); the arrays are read-only so
+    # that no caller can change a shared copy.
+    @_once
     def _xs(self) -> np.ndarray:
         return _read_only(self.origin[0] + self.step * np.arange(self.shape[1], dtype=np.float64))
 
-    @functools.cached_property
+    @_once
     def _ys(self) -> np.ndarray:
         return _read_only(self.origin[1] + self.step * np.arange(self.shape[0], dtype=np.float64))
 
-    @functools.cached_property
+    @_once
     def _points(self) -> np.ndarray:
         rows, cols = self.shape
         return _read_only(np.stack([np.tile(self._xs, rows), np.repeat(self._ys, cols)], axis=1))
@@ -124,7 +146,7 @@ class Constraints:
         """Samples n_j per stick: enough for one per ``spacing`` px at the longest allowed length."""
         return list(self._samples)
 
-    @functools.cached_property
+    @_once
     def _samples(self) -> tuple[int, ...]:
         """Once per Constraints (frozen; the tracker asks for them in every solve)."""
         longest = np.max(np.asarray(self.lengths, dtype=np.float64)[:N_STICKS], axis=1) / self.spacing
@@ -182,8 +204,9 @@ def _sparse_table(v: np.ndarray, longest: int) -> np.ndarray:
     return table
 
 
-def _wrap_difference(theta: np.ndarray, query: np.ndarray) -> np.ndarray:
-    """wrap_deg(θ − query) (broadcast), bit for bit; large arrays without np.mod when both lie in ±180°.
+def _wrap_difference(theta: np.ndarray, query: np.ndarray, within: bool = False) -> np.ndarray:
+    """wrap_deg(θ − query) (broadcast), bit for bit; large arrays without np.mod when both lie in ±180°
+    (within: known to, e.g. θ tables, which figure.orientation makes; else checked).
 
     wrap_deg is 180 − mod(180 − a, 360); for x = 180 − a in [−360, 720), mod(x, 360) is x + 360 below
     0 (the very addition numpy's floor-mod makes), x − 360 from 360 on (exact, as fmod is) and x
@@ -192,11 +215,11 @@ def _wrap_difference(theta: np.ndarray, query: np.ndarray) -> np.ndarray:
     """
     a = np.subtract(theta, query)
     np.subtract(180.0, a, out=a)
-    if a.size < _MOD_FREE_SIZE or not (
+    if a.size < _MOD_FREE_SIZE or not (within or (
         -180.0 <= min(theta.min(), query.min()) and max(theta.max(), query.max()) <= 180.0
-    ):
+    )):
         np.mod(a, 360.0, out=a)
-    else:
+    elif not (0.0 <= a.min() and a.max() < 360.0):  # (most often every x is between: none to move)
         below, above = a < 0.0, a >= 360.0  # both taken before either is moved
         np.add(a, 360.0, out=a, where=below)
         np.subtract(a, 360.0, out=a, where=above)  # x + (−360.0) and x − 360.0 are the same float
@@ -207,10 +230,10 @@ _MOD_FREE_SIZE = 1024  # elements; measured on one core: below this np.mod is th
 
 
 def _window_min_masked(
-    values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: float, hi: float
+    values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: float, hi: float, within: bool = False
 ) -> np.ndarray:
     """:func:`window_min_dense` with the same arithmetic (see _wrap_difference): for few queries."""
-    a = _wrap_difference(theta[:, None, :], query[:, :, None])
+    a = _wrap_difference(theta[:, None, :], query[:, :, None], within)
     ok = a >= lo
     ok &= a <= hi
     return np.where(ok, values[:, None, :], np.inf).min(axis=2)
@@ -260,19 +283,20 @@ def _sorted_angles(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return gather, keys
 
 
-def window_min(values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: float, hi: float) -> np.ndarray:
+def window_min(values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: float, hi: float,
+               within: bool = False) -> np.ndarray:
     """Same as :func:`window_min_dense`, in O(R·(m + J)·log m) by range-minimum queries.
 
     Per row the children sorted by θ (the list doubled, +360°) put each query's feasible set in one
     contiguous range; a sparse table answers its minimum. Queries with a child angle within _TOL of a
     window end (where rounding could differ from the exact predicate) are recomputed densely. Small
     problems (few queries per row) take the masked minimum instead: both are the minimum over the same
-    feasible set, so the result is identical.
+    feasible set, so the result is identical. within: θ and query are known to lie in ±180° (θ tables).
     """
     if _is_free(lo, hi):
         return np.broadcast_to(values.min(axis=1)[:, None], query.shape).copy()
     if query.shape[1] == 1 or values.size * query.shape[1] <= _DENSE_TRIPLES:
-        return _window_min_masked(values, theta, query, lo, hi)
+        return _window_min_masked(values, theta, query, lo, hi, within)
     lo, hi = max(lo, -180.0), min(hi, 180.0)
     if lo > hi:
         return np.full(query.shape, np.inf)
@@ -308,6 +332,12 @@ def window_min(values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: flo
 
 
 WindowMin = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float], np.ndarray]
+
+
+def _window_min_of_tables(values: np.ndarray, theta: np.ndarray, query: np.ndarray, lo: float,
+                          hi: float) -> np.ndarray:
+    """window_min for the DP's messages, whose θ and queries are θ tables (in ±180°, unchecked)."""
+    return window_min(values, theta, query, lo, hi, within=True)
 
 
 def _message(k: int, g: np.ndarray, theta: list, bounds: list, wmin: WindowMin) -> np.ndarray:
@@ -419,14 +449,34 @@ def _stick_tables(
         table = np.array([[stick_energy(field, p, q, n, outside, h) for q in b.points()] for p in a.points()])
     if a.size * b.size > _GEOMETRY_MAX_PAIRS:  # too big to keep (_geometry_key): the test per offset
         length, theta, flat = _offset_geometry(a, b, direction)
-        ok = ((length >= lo) & (length <= hi))[flat]  # a bool per pair: less to gather than a length
+        out = ((length < lo) | (length > hi))[flat]  # a bool per pair: less to gather than a length
         theta = _read_only(theta[flat])
     else:
         length, theta = _stick_geometry(a, b, direction)
-        ok = (length >= lo) & (length <= hi)
-    energy = np.where(ok, table, np.inf)
-    energy.setflags(write=False)
-    return energy, theta
+        out = _out_of_range(length, lo, hi)
+    np.copyto(table, np.inf, where=out)  # (the table is this call's own)
+    table.setflags(write=False)
+    return table, theta
+
+
+_OUT_OF_RANGE: OrderedDict = OrderedDict()  # (id(read-only length table), lo, hi) → (table, mask)
+_OUT_OF_RANGE_ENTRIES = 1024  # (a mask is at most _GEOMETRY_MAX_PAIRS bytes)
+
+
+def _out_of_range(length: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Bool mask of the lengths outside [lo, hi]; kept for a cached (read-only) length table, which recurs
+    with its geometry, as do the held length ranges (by identity: the entry holds the table)."""
+    key = (id(length), lo, hi)
+    hit = _OUT_OF_RANGE.get(key)
+    if hit is not None and hit[0] is length:
+        _OUT_OF_RANGE.move_to_end(key)
+        return hit[1]
+    out = _read_only((length < lo) | (length > hi))
+    if not length.flags.writeable:
+        _OUT_OF_RANGE[key] = (length, out)
+        if len(_OUT_OF_RANGE) > _OUT_OF_RANGE_ENTRIES:
+            _OUT_OF_RANGE.popitem(last=False)
+    return out
 
 
 def _stick_theta(a: SearchArea, b: SearchArea, direction: int) -> np.ndarray:
@@ -542,7 +592,8 @@ def _stick_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.nd
 
 
 def clear_caches() -> None:
-    """Empty the module caches (stick geometry, θ sort orders, bilinear weights): e.g. to time a cold solve.
+    """Empty the module caches (stick geometry, length masks, θ sort orders, bilinear weights): e.g. to time
+    a cold solve.
 
     They only ever return what a recomputation would, so clearing them changes no result.
     """
@@ -551,6 +602,7 @@ def clear_caches() -> None:
     _geometry_held = 0
     _PAIR_INDEX.clear()
     _SORTED.clear()
+    _OUT_OF_RANGE.clear()
     stick_energy_module.clear_lerp_cache()
 
 
@@ -599,9 +651,9 @@ def _energy_tables(
         if stick_cache is not None:
             stick_cache[key] = (field, energy[k], {direction: theta[k]})  # holds field: its id stays unique
     image_energy = energy
+    own_copy = set()  # tables already replaced by a sum of their own (the shared ones stay untouched)
     if unary is not None:
         energy = list(energy)
-        own_copy = set()  # tables already replaced by a sum of their own (the shared ones stay untouched)
         for k in range(N_NODES):
             if unary[k] is None:
                 continue
@@ -614,7 +666,14 @@ def _energy_tables(
                 own_copy.add(j)
     for k, cost in (stick_costs or {}).items():
         energy = list(energy) if energy is image_energy else energy
-        energy[k] = energy[k] + cost(theta[k])
+        if k not in own_copy:
+            energy[k] = energy[k].copy()  # (a shared table stays untouched)
+            own_copy.add(k)
+        add_to = getattr(cost, "add_to", None)  # a cost that adds itself where it is not 0
+        if add_to is None:
+            energy[k] += cost(theta[k])
+        else:
+            add_to(energy[k], theta[k])
     return energy, theta, image_energy
 
 
@@ -637,12 +696,13 @@ def solve(
     areas, samples, length range and direction recur reuses its energy and angle tables from it (the same
     arrays, so the result is identical).
     stick_costs: per stick (by its far node k) a cost of its orientation θ (figure.orientation), added
-    to its energy table like unary (e.g. a shank lying flat); pairwise, so the DP stays exact.
+    to its energy table like unary (e.g. a shank lying flat); pairwise, so the DP stays exact. A cost with
+    an ``add_to(table, θ)`` method adds itself in place instead (the same sums).
     """
     potential = _validate(potential, areas, method)
     energy, theta, image_energy = _energy_tables(potential, areas, constraints, method, range(1, N_NODES),
                                                  unary, stick_potentials, stick_cache, stick_costs)
-    wmin = window_min if method == "fast" else window_min_dense
+    wmin = _window_min_of_tables if method == "fast" else window_min_dense
     result = _run_dp(energy, theta, areas, constraints, wmin)
     if (unary is not None or stick_costs) and np.isfinite(result.energy):
         pos = result.index
@@ -664,12 +724,14 @@ def solve_subtrees(
     method: str = "fast", unary: Sequence[np.ndarray | None] | None = None,
     stick_potentials: dict[int, np.ndarray] | None = None,
     stick_costs: dict[int, Callable[[np.ndarray], np.ndarray]] | None = None,
+    stick_cache: dict | None = None,
 ) -> DPResult:
     """:func:`solve` when every node but those below ``root`` has one candidate (the legs below a fitted
     hip): only the sticks below root are tabled and minimised, the others merely checked against their
     length and angle ranges. The nodes, index, tables and state below root are those solve gives (the
     same sums in the same order), and so is whether the figure is feasible; energy and stick_energy
-    cover the sticks below root only (NaN elsewhere), with their unary and stick costs.
+    cover the sticks below root only (NaN elsewhere), with their unary and stick costs. stick_cache: as
+    solve's (the same tables for the same sticks).
     """
     potential = _validate(potential, areas, method)
     if not 1 <= root < N_NODES:
@@ -683,7 +745,7 @@ def solve_subtrees(
     if stick_costs and any(k not in below for k in stick_costs):
         raise ValueError("stick costs are only for the sticks below root")
     energy, theta, image_energy = _energy_tables(potential, areas, constraints, method, below, unary,
-                                                 stick_potentials, None, stick_costs)
+                                                 stick_potentials, stick_cache, stick_costs)
     bounds = np.asarray(constraints.angles, dtype=np.float64).tolist()
     lengths = np.asarray(constraints.lengths, dtype=np.float64)
     feasible = True
@@ -695,7 +757,7 @@ def solve_subtrees(
     for k in fixed[2:]:
         lo, hi = bounds[k - 1]
         feasible &= _is_free(lo, hi) or bool(_angle_ok(theta[k], theta[_HOST[k]], lo, hi)[0, 0])
-    wmin = window_min if method == "fast" else window_min_dense
+    wmin = _window_min_of_tables if method == "fast" else window_min_dense
     g: list = [None] * N_NODES
     msg: list = [None] * N_NODES
     own: list = [None] * N_NODES

@@ -55,6 +55,7 @@ class FrontEndResult:
     shift: np.ndarray = field(default_factory=lambda: np.zeros(2))
     aligned: np.ndarray | None = None
     ycc: np.ndarray | None = None  # the frame (aligned, if it moved) in YCrCb; None for gray frames
+    gray: np.ndarray | None = None  # the frame in grayscale when the shake check made it (it did not move)
 
     @property
     def has_person(self) -> bool:
@@ -97,16 +98,18 @@ class FrontEnd:
         # difference use it
         ycc = cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb) if frame.ndim == 3 else None
         alone = None  # segment_all of the frame by itself, when it was needed to place the person
+        gray = None
         if p.stabilise:
             person = self.previous
             if person is None:  # no last place (first frame, after a loss): this frame's own silhouette
                 alone = segment_all(frame, self.background, p.silhouette, self.background_ycc, frame_ycc=ycc,
                                     background_medians=self.background_medians)
                 person = alone[1].astype(np.uint8)
-            shift = frame_shift(as_gray(frame), self.background_gray, person, self.background_half)
+            gray = as_gray(frame)
+            shift = frame_shift(gray, self.background_gray, person, self.background_half)
         aligned = shifted(frame, -shift) if shift.any() else None
         if aligned is not None:
-            frame = aligned
+            frame, gray = aligned, None
             ycc = cv2.cvtColor(frame, cv2.COLOR_BGR2YCrCb) if frame.ndim == 3 else None
             alone = None
         cut_ycc = ycc if p.colour_cut else None
@@ -128,4 +131,5 @@ class FrontEnd:
         sigma = pot.sigma_field(sk, dist)
         gauss = pot.potential_gaussian(sk, sigma, p.tolerance) if "gaussian" in p.fields else None
         squared = pot.potential_squared(sk) if "squared" in p.fields else None
-        return FrontEndResult(diff, t, sil, dist, sk, sigma, gauss, squared, others, shift, aligned, ycc)
+        return FrontEndResult(diff, t, sil, dist, sk, sigma, gauss, squared, others, shift, aligned, ycc,
+                              gray)

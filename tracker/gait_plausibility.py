@@ -63,15 +63,40 @@ def with_ankle_rise(unary: list, areas: list[SearchArea], silhouette: np.ndarray
 SHANK_RANGE = (-51.0, 22.0)
 
 
+class ShankCost:
+    """One shank's orientation cost (a dp.solve stick cost): 0 within SHANK_RANGE, shank length ×
+    (excess / (90° − limit))² beyond it, so a flat shank costs what a shank off the silhouette does."""
+
+    def __init__(self, shank: float) -> None:
+        self.shank = shank
+
+    def _outside(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """(flat indices of the orientations outside the range, their costs), None when there are none:
+        the rest cost 0."""
+        lo, hi = SHANK_RANGE
+        flat = np.ravel(np.asarray(theta, dtype=np.float64))
+        if flat.size == 0 or (lo <= flat.min() and flat.max() <= hi):  # (a table often lies all inside)
+            return None
+        index = np.flatnonzero((flat < lo) | (flat > hi))
+        t = flat[index]
+        excess = np.maximum(lo - t, 0.0) / (90.0 + lo) + np.maximum(t - hi, 0.0) / (90.0 - hi)
+        return index, self.shank * excess * excess
+
+    def __call__(self, theta: np.ndarray) -> np.ndarray:
+        out = np.zeros(np.shape(theta))
+        self.add_to(out, theta)
+        return out
+
+    def add_to(self, table: np.ndarray, theta: np.ndarray) -> None:
+        """table += self(theta) in place (table contiguous, theta's shape), the same sums, on the entries
+        whose cost is not 0 only (most of a table lies within walking's range; adding 0 changes nothing)."""
+        found = self._outside(theta)
+        if found is not None:
+            if not table.flags.c_contiguous:
+                raise ValueError("add_to needs a contiguous table")
+            table.reshape(-1)[found[0]] += found[1]  # (a view of it)
+
+
 def shank_orientation_costs(lengths: np.ndarray) -> dict:
-    """dp.solve stick_costs for both shanks: 0 within walking's range of orientations, rising as
-    shank length × (excess / (90° − limit))², so a flat shank costs what a shank off the silhouette does."""
-    lo, hi = SHANK_RANGE
-
-    def cost_for(shank: float):
-        def cost(theta: np.ndarray) -> np.ndarray:
-            excess = np.maximum(lo - theta, 0.0) / (90.0 + lo) + np.maximum(theta - hi, 0.0) / (90.0 - hi)
-            return shank * excess * excess
-        return cost
-
-    return {k: cost_for(float(lengths[k - 1])) for k in ANKLE_NODES}
+    """dp.solve stick_costs for both shanks (ShankCost)."""
+    return {k: ShankCost(float(lengths[k - 1])) for k in ANKLE_NODES}

@@ -105,8 +105,13 @@ _LERP: OrderedDict = OrderedDict()  # (axis a, axis b, n) bytes → (starts, ler
 # of a run recur (the bundled scene's ~600 take ~70 MB; a quarter of this budget missed one lookup in six
 # on a second pass, the legs' large ones one in four).
 _LERP_BUDGET = 1 << 25
-_LERP_MAX_ELEMENTS = 1 << 17  # bigger ones hardly recur and would flush the rest
+_LERP_MAX_ELEMENTS = 1 << 17  # bigger ones hardly recur and would flush the rest …
 _lerp_held = 0
+# … but a wide search's few do (a lost leg searched again from the hip: two sticks' axes at one step, a
+# few placements; ~16 MB each, zero-filled anew on every call): a small cache of their own
+_LERP_BIG: OrderedDict = OrderedDict()
+_LERP_BIG_BUDGET = 1 << 24  # elements (64 MB of float32)
+_lerp_big_held = 0
 
 
 def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarray, np.ndarray, int]:
@@ -118,18 +123,19 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarr
     whole-number grids, else to float64 rounding), whose offsets recur from frame to frame, and cached
     by those relative axes' exact bytes. They are read-only: every caller shares them.
     """
-    global _lerp_held
+    global _lerp_held, _lerp_big_held
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     shift = math.floor(a[0]) if a.size else 0
     if shift:
         a, b = a - shift, b - shift
     key = (a.tobytes(), b.tobytes(), int(n))
-    hit = _LERP.get(key)
-    if hit is not None:
-        _LERP.move_to_end(key)
-        lo, hi, rel, weights, size = hit
-        return lo + shift, hi + shift, rel, weights, size
+    for cache in (_LERP, _LERP_BIG):
+        hit = cache.get(key)
+        if hit is not None:
+            cache.move_to_end(key)
+            lo, hi, rel, weights, size = hit
+            return lo + shift, hi + shift, rel, weights, size
     start, offset, frac, size = _axis_weights(a, b, sample_fractions(n))
     weights = _lerp_matrix(offset, frac, size)
     lo, hi = int(start.min()), int(start.max())
@@ -142,15 +148,21 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarr
         _lerp_held += weights.size
         while _lerp_held > _LERP_BUDGET:
             _lerp_held -= _LERP.popitem(last=False)[1][3].size
+    elif weights.size <= _LERP_BIG_BUDGET // 2:
+        _LERP_BIG[key] = out
+        _lerp_big_held += weights.size
+        while _lerp_big_held > _LERP_BIG_BUDGET:
+            _lerp_big_held -= _LERP_BIG.popitem(last=False)[1][3].size
     return lo + shift, hi + shift, rel, weights, size
 
 
 def clear_lerp_cache() -> None:
     """Empty the caches of per-axis bilinear weights and window indices (results do not depend on them)."""
-    global _lerp_held, _window_held
+    global _lerp_held, _lerp_big_held, _window_held
     _LERP.clear()
+    _LERP_BIG.clear()
     _WINDOW.clear()
-    _lerp_held = _window_held = 0
+    _lerp_held = _lerp_big_held = _window_held = 0
 
 
 def _block(potential: np.ndarray, r0: int, c0: int, rows: int, cols: int, outside: float) -> np.ndarray:

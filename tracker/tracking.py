@@ -364,13 +364,24 @@ class FigureTracker:
         return fit, areas, cons
 
     def _guard(self, front: FrontEndResult, potential: np.ndarray, ycc: np.ndarray | None = None,
-               predicted: np.ndarray | None = None) -> None:
+               predicted: np.ndarray | None = None, tables: dict | None = None) -> None:
         """This frame's leg-plausibility terms (TrackerParams.leg_plausibility; all None when off): the
         silhouette for the ankle-rise cost, the shanks' limb-width field, the shank-orientation cost; and
-        the shanks' colour cost (appearance_cost; none until its models can tell the colours apart)."""
+        the shanks' colour cost (appearance_cost; none until its models can tell the colours apart).
+        tables: the frame's stick cache, which also keeps the limb-width field (the same for every
+        hypothesis of the person's height: one field object, so their shanks share stick tables too)."""
         on = self.params.leg_plausibility
         self.silhouette = front.silhouette if on else None
-        shanks = shank_potentials(potential, front.distance, self.height) if on else None
+        shanks = None
+        if on:
+            key = ("shank field", id(potential), id(front.distance), self.height)
+            hit = None if tables is None else tables.get(key)
+            if hit is not None and hit[0] is potential and hit[1] is front.distance:
+                shanks = hit[2]
+            else:
+                shanks = shank_potentials(potential, front.distance, self.height)
+                if tables is not None:
+                    tables[key] = (potential, front.distance, shanks)  # holds both: the ids stay theirs
         if ycc is not None and predicted is not None:
             shanks = self.appearance.stick_potentials(potential, shanks, ycc, front.silhouette, predicted,
                                                       self.height)
@@ -395,7 +406,7 @@ class FigureTracker:
         return with_ankle_rise(unary, areas, self.silhouette, predicted, self.lengths, self.height)
 
     def _fit_legs(self, potential: np.ndarray, nodes: np.ndarray, predicted: np.ndarray,
-                  cons: Constraints) -> np.ndarray:
+                  cons: Constraints, tables: dict | None = None) -> np.ndarray:
         """Re-fit both legs jointly below the fitted hip, with a cost for the two knees sharing one spot.
 
         The tree DP lets both legs lie on the same valley at no cost, which is what they do when they
@@ -415,7 +426,7 @@ class FigureTracker:
         legs = [None] * 7 + prior_costs(areas[7:], predicted[7:], radii[7:], weight)  # fixed nodes: none
         unary = self._plausible(legs, areas, predicted)
         # only the legs below the fitted hip are searched (the rest is the fit, feasible and fixed)
-        res = solve_subtrees(potential, areas, cons, 6, unary=unary, **self.guard)
+        res = solve_subtrees(potential, areas, cons, 6, unary=unary, **self.guard, stick_cache=tables)
         if not np.isfinite(res.energy):
             return nodes
         trunk = figure.orientation(nodes[6] - nodes[1], self.d)
@@ -539,7 +550,8 @@ class FigureTracker:
                 self._reset()
             self.last = nan_result(index, time_s, front, self.d)
             return self.last
-        gray = as_gray(frame if front.aligned is None else front.aligned)  # camera shake undone
+        gray = front.gray if front.gray is not None else \
+            as_gray(frame if front.aligned is None else front.aligned)  # camera shake undone
         ycc = front.ycc if self.params.appearance_cost else None  # (the front end's conversion)
         potential = front.field(self.params.field)
         predicted = alpha_hat = None
@@ -554,7 +566,7 @@ class FigureTracker:
                 fit, areas = self._start(front, gray)
             else:
                 predicted, alpha_hat, head_score = self._predict(gray)
-                self._guard(front, potential, ycc, predicted)
+                self._guard(front, potential, ycc, predicted, tables)
                 fit, areas, cons = self._fit(potential, predicted, alpha_hat, tables)
                 inside = None if np.isfinite(fit.energy) else np.clip(alpha_hat, *body.ANGLE_RANGES.T)
                 if inside is not None and not np.array_equal(inside, alpha_hat):
@@ -562,7 +574,7 @@ class FigureTracker:
                     # search around the nearest figure anatomy allows instead
                     alpha_hat = inside
                     predicted = figure.nodes_from_angles(predicted[0], alpha_hat, self.lengths, self.d)
-                    self._guard(front, potential, ycc, predicted)
+                    self._guard(front, potential, ycc, predicted, tables)
                     fit, areas, cons = self._fit(potential, predicted, alpha_hat, tables)
         if not np.isfinite(fit.energy):
             result = nan_result(index, time_s, front, self.d, "low_confidence")
@@ -572,7 +584,7 @@ class FigureTracker:
             return result
         nodes = fit.nodes.copy()
         if predicted is not None:
-            nodes = self._fit_legs(potential, nodes, predicted, cons)
+            nodes = self._fit_legs(potential, nodes, predicted, cons, tables)
             nodes = self._recover_lost_leg(potential, front, nodes)
         alpha = figure.angles_from_nodes(nodes, self.d)
         learn = alpha.copy()
