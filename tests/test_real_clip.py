@@ -58,7 +58,7 @@ def test_every_frame_is_tracked(dogwalker):
     assert {r.direction for r in results} == {1}  # he walks left to right
 
 
-@pytest.mark.xfail(strict=True, reason="4–5 of the 54 frames are low_confidence (poor fits around the dog)")
+@pytest.mark.xfail(strict=True, reason="1 of the 54 frames is low_confidence (a poor fit around the dog)")
 def test_every_frame_is_ok(dogwalker):
     results, _ = dogwalker
     assert all(r.status == "ok" for r in results)
@@ -110,8 +110,8 @@ def test_each_leg_keeps_its_identity(dogwalker):
     assert len(labels) >= 6 and len(set(labels)) == 1, labels
 
 
-@pytest.mark.xfail(strict=True, reason="leg a's mean cycle has a hip range of 55.3° (30–55): the trunk, "
-                   "21 px long, tilts over 0 to −11° as the 1 px hip node jitters, and hip flexion is the "
+@pytest.mark.xfail(strict=True, reason="leg b's mean cycle has a hip range of 56° (30–55): the trunk, "
+                   "21 px long, tilts by up to 11° as the 1 px hip node jitters, and hip flexion is the "
                    "thigh's angle to it")
 def test_the_report_finds_a_plausible_cycle_per_leg(dogwalker, tmp_path):
     """Issue #6: the report finds a complete gait cycle per leg with physiologically plausible curves:

@@ -21,24 +21,45 @@ from .stick_energy import stick_energy
 LEGS = {"a": (7, 9), "b": (8, 10)}  # knee, ankle
 # Within this many thigh lengths of the hip the two thighs always overlap (as scene.legs_overlap).
 HIP_CLEAR = 0.6
+# Silhouette below the thighs' shared top that one leg's band leaves unexplained (× height²) before a
+# second limb can show there: the two feet, which no leg band covers (0.15 × 0.04 of the height each),
+# and a whole shank (0.25 × 0.05; below a hole in its thigh the lost leg shows all of it).
+SECOND_LIMB_AREA = 2 * 0.15 * 0.04 + 0.25 * 0.05
 
 
-def leg_band(nodes: np.ndarray, leg: str, distance: np.ndarray, hip_clear: float) -> np.ndarray:
-    """Bool mask of what a fitted leg explains: the silhouette within its local half-width (the distance
-    to the contour) of the leg's thigh and shank, except within hip_clear px of the hip, where the two
-    thighs always share their top."""
+def leg_samples(nodes: np.ndarray, leg: str, distance: np.ndarray,
+                hip_clear: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per stick of a fitted leg (thigh, shank): its points at ≤ 1 px spacing beyond hip_clear px of the
+    hip, and the band's radius at each (the local half-width, the distance to the contour, rounded up + 1)."""
     h, w = distance.shape
-    out = np.zeros((h, w), np.uint8)
+    out = []
     path = nodes[[6, *LEGS[leg]]]
     for p, q in zip(path[:-1], path[1:], strict=True):
         t = np.linspace(0.0, 1.0, max(2, int(np.ceil(np.linalg.norm(q - p))) + 1))
         pts = p + t[:, None] * (q - p)
         pts = pts[np.linalg.norm(pts - nodes[6], axis=1) >= hip_clear]
         xy = np.rint(pts).astype(int)
-        r = np.ceil(distance[np.clip(xy[:, 1], 0, h - 1), np.clip(xy[:, 0], 0, w - 1)]).astype(int) + 1
-        for (x, y), radius in zip(xy, r, strict=True):
+        out.append((pts, np.ceil(distance[np.clip(xy[:, 1], 0, h - 1), np.clip(xy[:, 0], 0, w - 1)]) + 1))
+    return out
+
+
+def leg_band(nodes: np.ndarray, leg: str, distance: np.ndarray, hip_clear: float) -> np.ndarray:
+    """Bool mask of what a fitted leg explains: the silhouette within its local half-width (the distance
+    to the contour) of the leg's thigh and shank, except within hip_clear px of the hip, where the two
+    thighs always share their top."""
+    out = np.zeros(distance.shape, np.uint8)
+    for pts, r in leg_samples(nodes, leg, distance, hip_clear):
+        for (x, y), radius in zip(np.rint(pts).astype(int), r.astype(int), strict=True):
             cv2.circle(out, (int(x), int(y)), int(radius), 1, -1)
     return out > 0
+
+
+def may_lie_on_leg(point: np.ndarray, nodes: np.ndarray, leg: str, distance: np.ndarray,
+                   hip_clear: float) -> bool:
+    """Whether a point can lie in `leg_band` of a leg, without drawing it: within the band's radius (and
+    2 px of rounding) of a point of the leg's sticks. False means it does not."""
+    return any(np.any(np.linalg.norm(pts - point, axis=1) <= r + 2.0)
+               for pts, r in leg_samples(nodes, leg, distance, hip_clear))
 
 
 def leg_mean_on(field: np.ndarray, nodes: np.ndarray, leg: str, cons: Constraints, outside: float) -> float:
@@ -135,6 +156,70 @@ def explain_both_legs(potential: np.ndarray, fit: DPResult, knee_area: SearchAre
     return res if np.isfinite(res.energy) else fit
 
 
+def reach_areas(hip: np.ndarray, nominal: np.ndarray, leg: str,
+                height: float) -> tuple[SearchArea, SearchArea]:
+    """Knee and ankle areas of one leg anywhere in reach of the hip (1.1 × its thigh, thigh + shank), on
+    a grid of 0.025 × height."""
+    knee, ankle = LEGS[leg]
+    reach_knee = float(nominal[knee - 1]) * 1.1
+    reach_ankle = float(nominal[knee - 1] + nominal[ankle - 1]) * 1.1
+    step = max(1.0, round(0.025 * height))
+
+    def box(x0: float, x1: float, y0: float, y1: float) -> SearchArea:
+        cols, rows = int((x1 - x0) // step) + 1, int((y1 - y0) // step) + 1
+        return SearchArea((round(x0), round(y0)), step, (rows, cols))
+
+    return (box(hip[0] - reach_knee, hip[0] + reach_knee, hip[1], hip[1] + reach_knee),
+            box(hip[0] - reach_ankle, hip[0] + reach_ankle, hip[1] + 0.3 * reach_ankle,
+                hip[1] + reach_ankle))
+
+
+def refit_shared_limb(potential: np.ndarray, nodes: np.ndarray, cons: Constraints, distance: np.ndarray,
+                      low_energy: float, height: float) -> np.ndarray | None:
+    """A tracked figure whose two legs both lie well on one limb (each ankle on the other leg's limb,
+    and `share_one_limb`) while the silhouette shows a second one: a leg whose thigh a hole cut followed
+    the other onto its limb, and nothing in the tree DP wants it back. One leg re-fitted onto the second
+    limb (`second_limb`, anywhere in reach of the hip). The nodes, or None when the legs do not share a
+    limb or no second limb shows (legs that really overlap)."""
+    nominal = np.asarray(cons.nominal, dtype=float)
+    clear = HIP_CLEAR * float(nominal[6])
+    for held, other in (("a", "b"), ("b", "a")):  # each ankle on the other's limb: at a crossing the
+        # thighs share one while the shanks are apart, each on its own
+        if not may_lie_on_leg(nodes[LEGS[other][1]], nodes, held, distance, clear):
+            return None  # (the band's test, without drawing it)
+        band = leg_band(nodes, held, distance, clear)
+        x, y = np.clip(np.rint(nodes[LEGS[other][1]]).astype(int), 0, np.array(band.shape[::-1]) - 1)
+        if not band[y, x]:
+            return None
+    if not share_one_limb(potential, nodes, cons, distance, low_energy):
+        return None
+    below = (np.arange(distance.shape[0]) > nodes[6, 1] + clear)[:, None] & (distance > 0)
+    if max(int(np.sum(below & ~leg_band(nodes, s, distance, clear))) for s in "ab") \
+            < SECOND_LIMB_AREA * height ** 2:
+        return None  # nothing a second limb could be (the re-fits' wide search is the costly part)
+    knee_area, ankle_area = reach_areas(nodes[6], nominal, "a", height)
+    fit = DPResult(nodes, 0.0, np.zeros(len(nodes) - 1), [], np.zeros(0))
+    res = second_limb(potential, fit, knee_area, ankle_area, cons, distance, low_energy,
+                      int(max(1.0, round(0.025 * height))))
+    return None if res is None else res.nodes
+
+
+def hips_going_on(nodes: np.ndarray, apart: tuple, index: int, d: int) -> np.ndarray:
+    """A re-fitted figure whose legs had shared one limb, labelled so that each hip angle goes on as it
+    moved before the thighs met: `apart` holds the last two frames with the thighs apart, (index, hip
+    flexion a, hip flexion b) each; their rates, carried on to `index`, say which thigh is which (legs
+    pass at a crossing, and the one that was lost to the other's limb has moved on meanwhile). The
+    figure as given when there is no such pair."""
+    if len(apart) != 2 or apart[1][0] == apart[0][0]:
+        return nodes
+    (i0, *h0), (i1, *h1) = apart
+    ahead = np.asarray(h1) + (np.asarray(h1) - np.asarray(h0)) * (index - i1) / (i1 - i0)
+    hips = figure.clinical_angles(figure.angles_from_nodes(nodes, d))[[0, 2]]
+    if np.abs(hips[::-1] - ahead).sum() < np.abs(hips - ahead).sum():
+        return nodes[NODE_SWAP]
+    return nodes
+
+
 def refit_lost_leg(potential: np.ndarray, nodes: np.ndarray, lost: str, cons: Constraints,
                    distance: np.ndarray, low_energy: float, height: float) -> np.ndarray | None:
     """A tracked figure whose leg `lost` lies off the silhouette with its knee or its ankle on the other
@@ -147,18 +232,8 @@ def refit_lost_leg(potential: np.ndarray, nodes: np.ndarray, lost: str, cons: Co
     nominal = np.asarray(cons.nominal, dtype=float)
     held = "b" if lost == "a" else "a"
     knee, ankle = LEGS[lost]
-    hip = nodes[6]
-    reach_knee = float(nominal[knee - 1]) * 1.1
-    reach_ankle = float(nominal[knee - 1] + nominal[ankle - 1]) * 1.1
     step = max(1.0, round(0.025 * height))
-
-    def box(x0: float, x1: float, y0: float, y1: float) -> SearchArea:
-        cols, rows = int((x1 - x0) // step) + 1, int((y1 - y0) // step) + 1
-        return SearchArea((round(x0), round(y0)), step, (rows, cols))
-
-    knee_area = box(hip[0] - reach_knee, hip[0] + reach_knee, hip[1], hip[1] + reach_knee)
-    ankle_area = box(hip[0] - reach_ankle, hip[0] + reach_ankle, hip[1] + 0.3 * reach_ankle,
-                     hip[1] + reach_ankle)
+    knee_area, ankle_area = reach_areas(nodes[6], nominal, lost, height)
     band = leg_band(nodes, held, distance, HIP_CLEAR * float(nominal[6]))
     xy = np.clip(np.rint(nodes[[knee, ankle]]).astype(int), 0, np.array(band.shape[::-1]) - 1)
     if not band[xy[:, 1], xy[:, 0]].any():  # a leg on its own limb: a poor fit there, which tracking follows

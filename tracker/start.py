@@ -53,12 +53,19 @@ def extent(silhouette: np.ndarray) -> Extent | None:
 
 
 def head_estimate(silhouette: np.ndarray, distance: np.ndarray, ext: Extent, height: float) -> np.ndarray:
-    """Head centre: in the top band of the silhouette, the point farthest from the contour."""
+    """Head centre: in the top band of the silhouette, the point farthest from the contour; but where that
+    lies deeper than 1.5 head radii below the top (a head eroded before a background of its colour is
+    narrower than the shoulders, whose top that point then is), a head radius below the top, at the
+    column of that row farthest from the contour."""
     r = body.HEAD_RADIUS * height
     y1 = min(ext.bottom, int(round(ext.top + 2.2 * r)))
     band = np.where(silhouette[ext.top:y1 + 1], distance[ext.top:y1 + 1], 0)
     iy, ix = np.unravel_index(int(np.argmax(band)), band.shape)
-    return np.array([float(ix), float(ext.top + iy)])
+    if iy <= 1.5 * r:
+        return np.array([float(ix), float(ext.top + iy)])
+    y = min(ext.bottom, int(round(ext.top + r)))
+    row = np.where(silhouette[y], distance[y], 0)
+    return np.array([float(np.argmax(row)), float(y)])
 
 
 def _box(x0: float, x1: float, y0: float, y1: float, step: float) -> SearchArea:

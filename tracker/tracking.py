@@ -29,7 +29,7 @@ from .gait_plausibility import shank_orientation_costs, with_ankle_rise
 from .head import HeadTracker
 from .leg_continuity import continuity, exchange_frame, fork_frame
 from .leg_identity import ANGLE_SWAP, NODE_SWAP, swap_result_legs
-from .leg_separation import leg_mean_on, refit_lost_leg
+from .leg_separation import hips_going_on, leg_mean_on, refit_lost_leg, refit_shared_limb
 from .length_cost import with_length_costs
 from .limb_support import shank_potentials
 from .person_identity import PersonPrior
@@ -229,6 +229,7 @@ class FigureTracker:
         self._before_update = None  # (predictor, angles, valid) of the last update, for swapped_copy
         self.crossing = False  # the thighs are crossing (their hip angles within crossing_deg[0])
         self.event: str | None = None  # "crossing" or "apart" on the frame that changed it
+        self.thighs_apart: tuple = ()  # (index, hip flexion a, b) of the last two frames with thighs apart
 
     # --- model ---------------------------------------------------------------------------------
     def _constraints(self, alpha_hat: np.ndarray | None = None) -> Constraints:
@@ -458,12 +459,19 @@ class FigureTracker:
         """One leg lying off the silhouette while the other is fitted well (each leg's mean potential
         against low_energy), its knee or ankle on the other leg's limb: the prediction, not the silhouette,
         put it there, so it is searched again anywhere in reach of the hip, within anatomy alone
-        (leg_separation.refit_lost_leg). The frame's energy and status stay the main fit's."""
+        (leg_separation.refit_lost_leg). Both legs fitted well but on one limb, while the silhouette
+        shows a second (a leg whose thigh a hole cut followed the other): one is put on it
+        (leg_separation.refit_shared_limb), labelled so each hip goes on as it moved before they met
+        (leg_separation.hips_going_on). The frame's energy and status stay the main fit's."""
         if self.params.field != "gaussian":
             return nodes
         cons = self._constraints()
         outside = float(potential.max())
         poor = [leg_mean_on(potential, nodes, s, cons, outside) > self.params.low_energy for s in "ab"]
+        if not any(poor):
+            out = refit_shared_limb(potential, nodes, cons, front.distance, self.params.low_energy,
+                                    self.height)
+            return nodes if out is None else hips_going_on(out, self.thighs_apart, self.index - 1, self.d)
         if poor[0] == poor[1]:
             return nodes
         lost = "a" if poor[0] else "b"
@@ -498,6 +506,8 @@ class FigureTracker:
                 self.crossing, self.event = True, "crossing"
             elif self.crossing and apart > far:
                 self.crossing, self.event = False, "apart"
+            if apart > far:
+                self.thighs_apart = (*self.thighs_apart[-1:], (result.index, *result.clinical[[0, 2]]))
         return result
 
     def snapshot(self) -> FigureTracker:
@@ -529,6 +539,7 @@ class FigureTracker:
         """Call leg a b and b a from now on (the results already given out are the caller's to relabel):
         the predictor's states, the last figures."""
         self.predictor.permute(ANGLE_SWAP)
+        self.thighs_apart = tuple((i, b, a) for i, a, b in self.thighs_apart)
         if self.before_last is not None:
             self.before_last = self.before_last[NODE_SWAP]
         if self._before_update is not None:
