@@ -79,14 +79,14 @@ def overrides(items: list[str]) -> dict:
     out: dict = {}
     for item in items:
         name, sep, value = item.partition("=")
+        if not sep:
+            sys.exit(f"accuracy.py: error: --set {item!r}: expected NAME=VALUE")
         path = name.split(".")
         try:
             out[path[0]] = nested(TrackerParams(), path, literal(value), out.get(path[0]))
         except (AttributeError, TypeError) as exc:
             sys.exit(f"accuracy.py: error: --set {item!r}: expected NAME=VALUE, NAME a (dotted) "
                      f"TrackerParams field ({exc})")
-        if not sep:
-            sys.exit(f"accuracy.py: error: --set {item!r}: expected NAME=VALUE")
     return out
 
 

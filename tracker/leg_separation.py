@@ -156,14 +156,19 @@ def explain_both_legs(potential: np.ndarray, fit: DPResult, knee_area: SearchAre
     return res if np.isfinite(res.energy) else fit
 
 
+def reach_step(height: float) -> float:
+    """Grid step (px) of the searches anywhere in reach of the hip: 0.025 × height, at least 1 px."""
+    return max(1.0, round(0.025 * height))
+
+
 def reach_areas(hip: np.ndarray, nominal: np.ndarray, leg: str,
                 height: float) -> tuple[SearchArea, SearchArea]:
     """Knee and ankle areas of one leg anywhere in reach of the hip (1.1 × its thigh, thigh + shank), on
-    a grid of 0.025 × height."""
+    a grid of `reach_step`."""
     knee, ankle = LEGS[leg]
     reach_knee = float(nominal[knee - 1]) * 1.1
     reach_ankle = float(nominal[knee - 1] + nominal[ankle - 1]) * 1.1
-    step = max(1.0, round(0.025 * height))
+    step = reach_step(height)
 
     def box(x0: float, x1: float, y0: float, y1: float) -> SearchArea:
         cols, rows = int((x1 - x0) // step) + 1, int((y1 - y0) // step) + 1
@@ -183,24 +188,24 @@ def refit_shared_limb(potential: np.ndarray, nodes: np.ndarray, cons: Constraint
     limb or no second limb shows (legs that really overlap)."""
     nominal = np.asarray(cons.nominal, dtype=float)
     clear = HIP_CLEAR * float(nominal[6])
+    bands = {}
     for held, other in (("a", "b"), ("b", "a")):  # each ankle on the other's limb: at a crossing the
         # thighs share one while the shanks are apart, each on its own
         if not may_lie_on_leg(nodes[LEGS[other][1]], nodes, held, distance, clear):
             return None  # (the band's test, without drawing it)
-        band = leg_band(nodes, held, distance, clear)
+        bands[held] = band = leg_band(nodes, held, distance, clear)
         x, y = np.clip(np.rint(nodes[LEGS[other][1]]).astype(int), 0, np.array(band.shape[::-1]) - 1)
         if not band[y, x]:
             return None
     if not share_one_limb(potential, nodes, cons, distance, low_energy):
         return None
     below = (np.arange(distance.shape[0]) > nodes[6, 1] + clear)[:, None] & (distance > 0)
-    if max(int(np.sum(below & ~leg_band(nodes, s, distance, clear))) for s in "ab") \
-            < SECOND_LIMB_AREA * height ** 2:
+    if max(int(np.sum(below & ~band)) for band in bands.values()) < SECOND_LIMB_AREA * height ** 2:
         return None  # nothing a second limb could be (the re-fits' wide search is the costly part)
     knee_area, ankle_area = reach_areas(nodes[6], nominal, "a", height)
     fit = DPResult(nodes, 0.0, np.zeros(len(nodes) - 1), [], np.zeros(0))
     res = second_limb(potential, fit, knee_area, ankle_area, cons, distance, low_energy,
-                      int(max(1.0, round(0.025 * height))))
+                      int(reach_step(height)))
     return None if res is None else res.nodes
 
 
@@ -232,14 +237,13 @@ def refit_lost_leg(potential: np.ndarray, nodes: np.ndarray, lost: str, cons: Co
     nominal = np.asarray(cons.nominal, dtype=float)
     held = "b" if lost == "a" else "a"
     knee, ankle = LEGS[lost]
-    step = max(1.0, round(0.025 * height))
     knee_area, ankle_area = reach_areas(nodes[6], nominal, lost, height)
     band = leg_band(nodes, held, distance, HIP_CLEAR * float(nominal[6]))
     xy = np.clip(np.rint(nodes[[knee, ankle]]).astype(int), 0, np.array(band.shape[::-1]) - 1)
     if not band[xy[:, 1], xy[:, 0]].any():  # a leg on its own limb: a poor fit there, which tracking follows
         return None
     fit = DPResult(nodes, 0.0, np.zeros(len(nodes) - 1), [], np.zeros(0))
-    res = refit_other_leg(potential, fit, held, knee_area, ankle_area, cons, band, int(step))
+    res = refit_other_leg(potential, fit, held, knee_area, ankle_area, cons, band, int(reach_step(height)))
     if res is None or mean_leg_potential(res, lost, nominal) > low_energy:
         return None
     return res.nodes
