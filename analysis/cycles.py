@@ -109,3 +109,12 @@ def normalise(cycles: list[Cycle], angles: dict[str, np.ndarray], times: np.ndar
         out.sd[name] = curves.std(axis=0, ddof=1) if len(cycles) > 1 else np.full(N_POINTS, np.nan)
     out.toe_off_pct = float(np.mean([100 * (c.toe_off - c.t0) / c.duration for c in cycles]))
     return out
+
+
+def swing_peak_and_hip_range(cycles: LegCycles, leg: str) -> tuple[float, float]:
+    """The mean cycle's knee flexion peak in swing (after its mean toe off) and hip flexion range (degrees):
+    the plausibility figures of a leg's gait curves (normal walking: 45–75° and 30–55°); NaN without one."""
+    knee, hip = cycles.mean.get(f"knee_flex_{leg}"), cycles.mean.get(f"hip_flex_{leg}")
+    if not cycles.n_used or knee is None or hip is None or not np.isfinite(cycles.toe_off_pct):
+        return float("nan"), float("nan")
+    return float(np.max(knee[int(round(cycles.toe_off_pct)):])), float(np.max(hip) - np.min(hip))

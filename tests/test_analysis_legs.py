@@ -7,6 +7,7 @@ import pytest
 
 pytest.importorskip("scipy")
 
+from analysis.cycles import swing_peak_and_hip_range  # noqa: E402
 from analysis.events import leg_signal  # noqa: E402
 from analysis.gait import analyse_table  # noqa: E402
 from analysis.scene_truth import truth_table  # noqa: E402
@@ -76,3 +77,12 @@ def test_a_swap_with_a_stalled_leg_is_undone_at_25_fps():
         "(the recording's legs a/b are relabelled)"]
     ref = analyse_table(table, {"fps": 25.0})
     assert ga.parameter("cadence").value == pytest.approx(ref.parameter("cadence").value, rel=0.02)
+
+
+def test_a_normal_walk_has_plausible_curves(scene):
+    """The rendered walk moves as the mocap trial's normal walker did: each leg's mean cycle has its knee
+    flexion peak in swing within 45–75° and a hip range within 30–55° (issue #6's plausibility figures)."""
+    ga = analyse_table(truth_table(scene), {"fps": scene.params.fps})
+    for leg in "ab":
+        peak, hip = swing_peak_and_hip_range(ga.cycles[leg], leg)
+        assert 45 <= peak <= 75 and 30 <= hip <= 55, (leg, peak, hip)

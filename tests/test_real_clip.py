@@ -13,6 +13,7 @@ import pytest
 from conftest import shared_data
 
 import stickgait
+from analysis.cycles import swing_peak_and_hip_range
 from analysis.gait import analyse_table
 from recorders.poses_csv import PosesCsv, read_poses
 from tracker.annotated_truth import node_errors, read_truth
@@ -123,11 +124,9 @@ def test_the_report_finds_a_plausible_cycle_per_leg(dogwalker, tmp_path):
             sink.write(r)
     gait = analyse_table(read_poses(path), {"fps": FPS})
     for leg in "ab":
-        cycles = gait.cycles[leg]
-        assert cycles.n_used >= 1, (leg, [(e.leg, e.kind, e.frame) for e in gait.events])
-        knee, hip = cycles.mean[f"knee_flex_{leg}"], cycles.mean[f"hip_flex_{leg}"]
-        peak = knee[int(round(cycles.toe_off_pct)):].max()
-        assert 45 <= peak <= 75 and 30 <= hip.max() - hip.min() <= 55, (leg, peak, hip.max() - hip.min())
+        assert gait.cycles[leg].n_used >= 1, (leg, [(e.leg, e.kind, e.frame) for e in gait.events])
+        peak, hip = swing_peak_and_hip_range(gait.cycles[leg], leg)
+        assert 45 <= peak <= 75 and 30 <= hip <= 55, (leg, peak, hip)
 
 
 @pytest.mark.xfail(strict=True, reason="wrists (median ~13 px) are put on the trunk")

@@ -22,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from analysis.cycles import swing_peak_and_hip_range
 from analysis.gait import analyse_table
 from recorders.poses_csv import PosesCsv, read_poses
 from tracker.annotated_truth import LEG_SWAP, node_errors, read_truth
@@ -49,11 +50,8 @@ def plausible_cycles(results: list) -> tuple[int, float]:
         gait = analyse_table(read_poses(path), {"fps": FPS})
     legs = 0
     for leg in "ab":
-        c = gait.cycles[leg]
-        if c.n_used:
-            knee, hip = c.mean[f"knee_flex_{leg}"], c.mean[f"hip_flex_{leg}"]
-            peak = knee[int(round(c.toe_off_pct)):].max() if np.isfinite(c.toe_off_pct) else np.nan
-            legs += bool(45 <= peak <= 75 and 30 <= hip.max() - hip.min() <= 55)
+        peak, hip = swing_peak_and_hip_range(gait.cycles[leg], leg)
+        legs += bool(45 <= peak <= 75 and 30 <= hip <= 55)
     return legs, gait.parameter("cadence").value
 
 
