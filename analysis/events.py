@@ -10,7 +10,9 @@ overground and on a treadmill, and d makes it the same for both directions. Extr
   the signal itself (autocorrelation, else the spectrum's peak);
 * their prominence is at least a quarter of the signal's robust peak-to-peak range (5th–95th
   percentile): a real event spans the leg's whole excursion, a tracking wobble does not;
-* heel strikes and toe offs alternate (of two in a row, the more extreme is kept).
+* heel strikes and toe offs alternate (of two in a row, the more extreme is kept);
+* the two legs' heel strikes are at least MIN_STEP of the period apart: of a closer pair, the strike
+  out of the gait cycle's order goes (a glitch of the fit, e.g. both legs on one limb at the start).
 
 Extrema in the first or last sample of a stretch are never taken (the true one may lie outside it).
 The time of an extremum is refined to a fraction of a frame by a parabola through its three samples.
@@ -40,6 +42,10 @@ from .gaps import runs
 
 MIN_SEPARATION = 0.5  # of the dominant period, between two extrema of one kind
 MIN_PROMINENCE = 0.25  # of the robust peak-to-peak range
+# of the period: the least time from one leg's heel strike to the other's. A step is half a stride in
+# symmetric gait and stays above a third of it even in markedly asymmetric gait (hemiparetic step-time
+# ratios up to ~2); closer strikes are a tracking glitch.
+MIN_STEP = 0.25
 DESCENT_WINDOW = 0.3  # of the period: the terminal-swing descent is sought this far before Zeni's strike
 DESCENT_FRACTION = 0.5  # the descent has "ended" when its speed is down to this share of its peak
 CONTACT_AFTER_DESCENT = 0.052  # of the period, from that instant to heel contact (mocap: 4 strikes, 4.8–5.7%)
@@ -173,6 +179,35 @@ def strike_lags(found: list[tuple], nodes: np.ndarray) -> dict[str, float]:
     return out
 
 
+def without_implausible_steps(found: list[tuple]) -> list[tuple]:
+    """`found` (leg, kind, sample, refined sample, period) without the heel strikes that come closer than
+    MIN_STEP periods to the other leg's (a tracking glitch, e.g. both legs on one limb where a fit
+    starts). Of such a pair the one out of the gait cycle's order goes: after a heel strike, the other
+    leg's next event is its toe off (double support ends); else the one further out of its leg's rhythm."""
+    found = sorted(found, key=lambda e: e[3])
+    strikes = [e for e in found if e[1] == "heel_strike" and e[4]]
+    drop: set[int] = set()
+    for x, y in zip(strikes, strikes[1:], strict=False):
+        if x[0] == y[0] or id(x) in drop or id(y) in drop or y[3] - x[3] >= MIN_STEP * 0.5 * (x[4] + y[4]):
+            continue
+        drop.add(id(max((x, y), key=lambda e: (out_of_order(e, found), -in_rhythm(e, strikes)))))
+    return [e for e in found if id(e) not in drop]
+
+
+def out_of_order(strike: tuple, found: list[tuple]) -> bool:
+    """True when the other leg's first event after this heel strike is not a toe off."""
+    after = [e for e in found if e[0] != strike[0] and e[3] > strike[3]]
+    return bool(after) and after[0][1] != "toe_off"
+
+
+def in_rhythm(strike: tuple, strikes: list[tuple]) -> float:
+    """−(how far, in periods, the heel strike's nearest same-leg strike is from one period away); −inf
+    without one."""
+    leg, period = strike[0], strike[4]
+    gaps = [abs(abs(e[3] - strike[3]) - period) for e in strikes if e[0] == leg and e is not strike]
+    return -min(gaps) / period if gaps else float("-inf")
+
+
 def detect(nodes: np.ndarray, frame: np.ndarray, fps: float, d: int, descent: bool = True) -> list[Event]:
     """Heel strikes and toe offs of both legs from filtered nodes (n, 11, 2) on a dense frame grid
     (descent=False: Zeni's heel strikes as they are, for comparison).
@@ -184,6 +219,7 @@ def detect(nodes: np.ndarray, frame: np.ndarray, fps: float, d: int, descent: bo
         s = leg_signal(nodes, leg, d)
         period = dominant_period(s)
         found += [(leg, kind, i, refined, period) for i, refined, kind in extrema(s, period)]
+    found = without_implausible_steps(found)
     lag = strike_lags(found, nodes) if descent else {}
     events, n = [], len(frame)
     for leg, kind, i, refined, period in found:

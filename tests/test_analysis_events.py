@@ -131,6 +131,39 @@ def test_without_a_readable_descent_the_mocap_lag_is_taken():
     assert np.allclose(np.array(zeni) - found, ZENI_LAG * period / fps, atol=0.02 / fps)
 
 
+def zeni_signal(phase: np.ndarray, amp: float = 10.0, stance: float = 0.6) -> np.ndarray:
+    """A Zeni signal (ankle − hip along the walk) of the given gait phase: highest at heel strike (phase
+    0), falling through stance to its lowest at toe off, rising again through swing."""
+    p = np.mod(phase, 1.0)
+    return np.where(p < stance, amp * np.cos(np.pi * p / stance),
+                    -amp * np.cos(np.pi * (p - stance) / (1 - stance)))
+
+
+def strikes_of(sa: np.ndarray, sb: np.ndarray, fps: float = 25.0) -> list[tuple[str, int]]:
+    nodes = np.zeros((len(sa), 11, 2))
+    nodes[:, 9, 0], nodes[:, 10, 0] = sa, sb
+    return [(e.leg, e.frame) for e in detect(nodes, np.arange(len(sa)), fps, 1, descent=False)
+            if e.kind == "heel_strike"]
+
+
+def test_a_heel_strike_out_of_the_cycle_order_is_dropped():
+    """A start whose first fits put leg a on the other limb: its ankle swings out and back over the first
+    frames, a maximum 3 frames before leg b's heel strike, with no toe off of leg b between. That strike
+    goes (a step of an eighth of a stride is not walking); every true strike stays."""
+    t = np.arange(60.0)
+    sa, sb = zeni_signal((t - 18) / 24), zeni_signal((t - 6) / 24)
+    sa[:9] = np.array([-1.0, -0.3, 0.4, 1.0, 0.5, 0.2, -0.2, -0.6, -0.9]) * 10
+    assert strikes_of(sa, sb) == [("b", 6), ("a", 18), ("b", 30), ("a", 42), ("b", 54)]
+
+
+def test_asymmetric_steps_keep_every_heel_strike():
+    """A markedly asymmetric gait (leg b strikes 30 % of the stride after leg a, not 50 %): every strike of
+    both legs is kept."""
+    t = np.arange(90.0)
+    found = strikes_of(zeni_signal((t - 5) / 30), zeni_signal((t - 14) / 30))
+    assert found == [("a", 5), ("b", 14), ("a", 35), ("b", 44), ("a", 65), ("b", 74)]
+
+
 def test_heel_strikes_on_the_real_marker_trial():
     """On the mocap trial resampled to 30 fps (hip and ankle joint centres only, as a video gives them),
     the heel strikes fall within half a frame of the heel's contact read from the foot markers (a third
