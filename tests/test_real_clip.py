@@ -112,8 +112,8 @@ def test_each_leg_keeps_its_identity(dogwalker):
 
 
 @pytest.mark.xfail(strict=True, reason="leg b's mean cycle has a hip range of 56° (30–55), the thigh's "
-                   "own swing (58° against the run's median trunk); the annotation's thighs (hip at the shirt hem) "
-                   "swing 68–70° from the vertical, so for this walker the 55° ceiling is tight")
+                   "own swing (58° against the run's median trunk); the annotation's thighs (hip at the "
+                   "shirt hem) swing 68–70° from the vertical: for this walker the 55° ceiling is tight")
 def test_the_report_finds_a_plausible_cycle_per_leg(dogwalker, tmp_path):
     """Issue #6: the report finds a complete gait cycle per leg with physiologically plausible curves:
     the mean cycle's knee flexion peak in swing (after its mean toe off) 45–75°, hip range 30–55°."""
