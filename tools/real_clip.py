@@ -10,7 +10,6 @@ Usage: OMP_NUM_THREADS=1 python tools/real_clip.py [--clip DIR] [--frames N] [--
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import tempfile
@@ -20,6 +19,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from analysis.cycles import swing_peak_and_hip_range
+from analysis.gait import analyse
 from recorders.poses_csv import read_poses
 from tracker.annotated_truth import GROUPS, LEG_SWAP, node_errors, read_truth
 from tracker.figure import angles_from_nodes, clinical_angles
@@ -55,24 +56,17 @@ def poses_nodes(path: Path) -> tuple[dict[int, np.ndarray], np.ndarray]:
 def report_figures(recording: Path) -> None:
     """The gait report's cycles per leg, mean knee flexion peak in swing (after the mean toe off), hip
     range of the mean cycle, and cadence, against the issue's ranges (knee peak 45–75°, hip 30–55°)."""
-    html = recording.parent / "run.report.html"
-    done = subprocess.run([sys.executable, "-m", "stickgait", "report", str(recording), "--no-rrd", "--out",
-                           str(html)], capture_output=True, text=True, cwd=ROOT)
-    if done.returncode != 0:
-        sys.exit(f"stickgait report {recording} failed:\n{done.stderr}")
-    report = json.loads((recording.parent / "run.report.json").read_text())
+    gait = analyse(recording)
     for leg in "ab":
-        c = report["cycles"][leg]
-        line = f"leg {leg}: {c['n_used']} complete cycles used ({c['n_excluded']} excluded)"
-        if c["n_used"]:
-            knee, hip = np.array(c["mean"][f"knee_flex_{leg}"]), np.array(c["mean"][f"hip_flex_{leg}"])
-            toe_off = int(round(c["toe_off_pct"] if c["toe_off_pct"] is not None else 60))
-            line += (f"; knee peak in swing {knee[toe_off:].max():.0f}° (45–75), "
-                     f"hip range {hip.max() - hip.min():.0f}° (30–55)")
+        c = gait.cycles[leg]
+        line = f"leg {leg}: {c.n_used} complete cycles used ({c.n_excluded} excluded)"
+        if c.n_used:
+            peak, hip = swing_peak_and_hip_range(c, leg)
+            line += f"; knee peak in swing {peak:.0f}° (45–75), hip range {hip:.0f}° (30–55)"
         print(line)
-    cadence = {p["name"]: p for p in report["parameters"]}["cadence"]
-    value = "n/a" if cadence["value"] is None else f"{cadence['value']:.0f}"
-    print(f"cadence {value} steps/min from {cadence['n']} steps (the clip: about 105–115)")
+    cadence = gait.parameter("cadence")
+    value = f"{cadence.value:.0f}" if np.isfinite(cadence.value) else "n/a"
+    print(f"cadence {value} steps/min from {cadence.n} steps (the clip: about 105–115)")
 
 
 def knee_flexion(tracked: dict[int, np.ndarray], truth: dict[int, np.ndarray], swapped: bool) -> None:
