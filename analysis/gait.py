@@ -161,7 +161,12 @@ def analyse_table(table: dict[str, np.ndarray], meta: dict[str, Any], source: st
         band = chosen or "Free"
         messages.append(f"normal band {band}: " + ("nearest in ankle excursion per leg length" if chosen
                                                    else "default (no cycle to choose a band from)"))
-    normal = normal_mod.curves(band)
+    trunk = walker_trunk_tilt(legs)
+    normal = normal_mod.curves(band, trunk)
+    if np.isfinite(trunk):
+        messages.append(f"normal hip flexion: the reference's thigh angle (hip − pelvic tilt) + this "
+                        f"walker's mean trunk tilt {trunk:+.1f}° (our hip angle is the thigh against the "
+                        "hip→neck line)")
     scores = score(legs, normal)
     counts = {s: int((rec.status == s).sum()) for s in ("ok", "low_confidence", "lost", "missing")}
     quality: dict[str, int | float] = {"frames": len(rec.frame), **counts, "gaps_filled": int(bridged.sum()),
@@ -170,6 +175,12 @@ def analyse_table(table: dict[str, np.ndarray], meta: dict[str, Any], source: st
     return GaitAnalysis(source, dict(meta), rec.fps, rec.direction, rec.frame, times, rec.status,
                         recorded_nodes, angles, raw, events, legs, parameters, band, normal, scores, quality,
                         messages)
+
+
+def walker_trunk_tilt(legs: dict[str, LegCycles]) -> float:
+    """Mean trunk tilt (degrees) over every used cycle of both legs; NaN without one."""
+    curves = [lc.curves["trunk_tilt"] for lc in legs.values() if lc.n_used and "trunk_tilt" in lc.curves]
+    return float(np.nanmean(np.concatenate(curves))) if curves else float("nan")
 
 
 def leg_length(nodes: np.ndarray, leg: str, good: np.ndarray) -> float:

@@ -5,11 +5,15 @@ walking speeds, mean and SD every 2 % of the cycle (interpolated linearly to 101
 Sign conventions, checked against the table: hip and knee flexion are positive (hip +36° at heel
 strike, −5° in terminal stance; knee +5° at heel strike, peak +58° in swing at the Free speed), as
 ours. Their hip angle is the thigh relative to the pelvis; ours is relative to the hip→neck line
-(tracker/figure.py), which leans less than the pelvis tilts (table pelvic tilt ≈ 12° anterior), so our
-hip flexion sits several degrees below theirs even for a normal walker. "Trunk Ant/Posterior Tilt" is
-positive forward like our trunk_tilt, but its mean (≈ 21°, SD 9°) is far above the few degrees a
-hip→neck line leans forward in normal walking: it is the marker-based thorax segment's orientation,
-a different axis. Its GVS is reported but kept out of the GPS (Baker's GPS has no trunk either).
+(tracker/figure.py), which leans less than the pelvis tilts (table pelvic tilt ≈ 12° anterior): a
+normal walker's hip flexion would sit ~8° below theirs (the rendered mocap walk: 11.7° below, GVS 13.7°).
+So the reference hip is moved onto our definition, like for like: their thigh from the vertical (hip
+flexion − pelvic tilt, per point of the cycle) + the walker's own mean trunk tilt (gait.py). A walker's
+trunk lean then shows in the trunk's GVS, not in the hip's; the pelvis a camera cannot see.
+"Trunk Ant/Posterior Tilt" is positive forward like our trunk_tilt, but its mean (≈ 21°, SD 9°) is far
+above the few degrees a hip→neck line leans forward in normal walking: it is the marker-based thorax
+segment's orientation, a different axis. Its GVS is reported but kept out of the GPS (Baker's GPS has
+no trunk either).
 
 Band choice ("auto"): the table has no cadence, and cadence alone cannot place a walker in a
 Schwartz band (the bands are speeds scaled by leg length, which needs metres). What can be compared
@@ -56,11 +60,18 @@ def table() -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
     return out
 
 
-def curves(band: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Our clinical angle name → (mean, sd) over 0..100 % (101 points) for one band."""
+def curves(band: str, trunk_tilt: float | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Our clinical angle name → (mean, sd) over 0..100 % (101 points) for one band. With the walker's
+    mean trunk tilt (degrees), the hip's mean is moved onto our definition (the thigh against the
+    hip→neck line): the table's thigh from the vertical (hip flexion − pelvic tilt) + that tilt."""
     pct51 = np.linspace(0.0, 100.0, 51)
-    return {ours: tuple(np.interp(PCT, pct51, v) for v in table()[band][theirs])  # type: ignore[misc]
-            for ours, theirs in ANGLES.items()}
+    out = {ours: tuple(np.interp(PCT, pct51, v) for v in table()[band][theirs])
+           for ours, theirs in ANGLES.items()}
+    if trunk_tilt is not None and np.isfinite(trunk_tilt):
+        pelvis = np.interp(PCT, pct51, table()[band][PELVIS][0])
+        mean, sd = out["hip_flex"]
+        out["hip_flex"] = (mean - pelvis + trunk_tilt, sd)
+    return out  # type: ignore[return-value]
 
 
 def band_excursion(band: str) -> float:

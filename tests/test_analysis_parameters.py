@@ -107,6 +107,41 @@ def test_gvs_and_gps():
     assert s["GPS"] == pytest.approx(np.sqrt((9 + 16) / 4))
 
 
+def test_the_normal_hip_is_moved_onto_our_hip_angle():
+    """Our hip angle is the thigh against the hip→neck line, the table's against the pelvis: a walker whose
+    thigh swings from the vertical exactly as the table's (its hip flexion − pelvic tilt) and whose trunk
+    leans 5° forward scores a hip GVS of 0 against the moved reference, and of about the pelvic tilt
+    against the table's own hip."""
+    t = normal.table()["Free"]
+    pct51 = np.linspace(0.0, 100.0, 51)
+    thigh = np.interp(normal.PCT, pct51, t["Hip Flex/Extension"][0] - t[normal.PELVIS][0])
+    ours = thigh + 5.0  # hip flexion = thigh from the vertical + the trunk's forward tilt
+    moved, plain = normal.curves("Free", 5.0), normal.curves("Free")
+    assert gvs(ours, moved["hip_flex"][0]) == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_array_equal(moved["hip_flex"][1], plain["hip_flex"][1])  # the SD is the table's
+    np.testing.assert_array_equal(moved["knee_flex"][0], plain["knee_flex"][0])
+    tilt = np.interp(normal.PCT, pct51, t[normal.PELVIS][0])
+    assert gvs(ours, plain["hip_flex"][0]) == pytest.approx(np.sqrt(np.mean((tilt - 5.0) ** 2)))
+
+
+def test_a_rendered_walk_is_scored_against_the_moved_hip():
+    """The analysis moves the hip reference by the walker's own mean trunk tilt (a message says so): on
+    the rendered mocap walk the hip's mean offset from it is the walker's own few degrees, not ~12°."""
+    from analysis.gait import analyse_table, walker_trunk_tilt
+    from analysis.scene_truth import truth_table
+    from tracker.scene import SceneParams, render_scene
+
+    ga = analyse_table(truth_table(render_scene(SceneParams(n_frames=120))), {"fps": 30.0})
+    trunk = walker_trunk_tilt(ga.cycles)
+    assert 0.0 < trunk < 10.0  # the rendered walker leans a few degrees forward
+    moved = normal.curves(ga.normal_band, trunk)["hip_flex"][0]
+    np.testing.assert_array_equal(ga.normal["hip_flex"][0], moved)
+    assert any(m.startswith("normal hip flexion:") for m in ga.messages)
+    offset = float(np.mean(ga.cycles["a"].mean["hip_flex_a"] - ga.normal["hip_flex"][0]))
+    plain = float(np.mean(ga.cycles["a"].mean["hip_flex_a"] - normal.curves(ga.normal_band)["hip_flex"][0]))
+    assert abs(offset) < 6.0 < abs(plain), (offset, plain)
+
+
 def test_bad_options_are_input_errors_and_a_named_band_is_used():
     from analysis.gait import AnalysisOptions, analyse_table
     from tracker.errors import InputError
