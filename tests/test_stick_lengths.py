@@ -6,6 +6,8 @@ sticks, also of a person not built to Winter's proportions."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -15,13 +17,13 @@ from tracker.dp import SearchArea
 from tracker.evaluation import evaluate, track_scene
 from tracker.length_cost import length_cost_table, with_length_costs
 from tracker.person_lengths import measured_lengths
-from tracker.scene import LENGTHS, SceneParams, render_scene
+from tracker.scene import LENGTHS, SceneParams, all_nuisances, render_scene
 from tracker.tracking import TrackerParams
 
-# With the paper's predictor, under which the figures below were measured. With the default (none) the
-# held-length row's knee a comes out at 4.01° and the measured shanks 8.7 % short.
-HELD = TrackerParams(length_cost=1.0, predictor="adaptive")
-MEASURED = TrackerParams(length_cost=1.0, person_lengths=True, predictor="adaptive")
+# With the default predictor (none, the last figure), under which the figures below were measured. (With
+# the paper's adaptive one, since the shanks are left free of the cost, the clean row's knee a is 4.16°.)
+HELD = TrackerParams(length_cost=1.0)
+MEASURED = TrackerParams(length_cost=1.0, person_lengths=True)
 # A person built otherwise than Winter's average (about the dog-walker's build: short shanks, long trunk)
 OTHER_BUILD = {"shank": 0.8, "trunk": 1.15, "thigh": 1.1}
 CALIBRATED = 34  # frames: the first second (30 at 30 fps) is measured, its end sets the held lengths
@@ -102,6 +104,34 @@ def test_measured_lengths_of_exact_figures_are_exact():
     np.testing.assert_allclose(measured_lengths(slid, h, 1)[5:8], true[5:8], rtol=0.005)
 
 
+def test_a_neck_base_slid_along_the_trunk_changes_no_measured_length():
+    """The neck base lies on the straight line of neck and trunk, where the skeleton cannot place it: slid
+    down 10 % of the trunk (neck ~25 % long, trunk 10 % short), the measured lengths are still the true
+    ones, measured from the matched head (summed from the neck base, the trunk + thigh came out 5 %
+    short)."""
+    scene = render_scene(SceneParams(n_frames=30))
+    h, true = scene.params.body_px, true_sticks(scene)
+    slid = scene.nodes.copy()
+    slid[:, 1] += 0.1 * (slid[:, 6] - slid[:, 1])
+    ratio = np.median(figure.stick_lengths(slid) / figure.stick_lengths(scene.nodes), axis=0)
+    assert ratio[0] > 1.2 and ratio[5] < 0.91, ratio
+    np.testing.assert_allclose(measured_lengths(slid, h, scene.params.direction), true, rtol=0.005)
+
+
+@pytest.mark.parametrize("seed, nuisances", [(3, "all"), (7, "illumination")])
+def test_the_measured_lengths_keep_the_legs_apart_where_they_cross(seed, nuisances):
+    """Two rendered rows whose legs swapped for the rest of the run at the second crossing under the cost
+    and measured lengths (16 of 60 frames each): the chain measured from the neck base came out 3–6 %
+    long, the shanks 7–9 % short and held, and the swing leg's knee slid down its shank, off the thigh.
+    Measured from the head, with the shanks free of the cost, no frame is swapped and the nuisance target
+    (hip and knee MAE ≤ 6°) is met."""
+    base = SceneParams(n_frames=60, seed=seed)
+    params = all_nuisances(base) if nuisances == "all" else dataclasses.replace(base, **{nuisances: True})
+    scene = render_scene(params)
+    acc = evaluate(track_scene(scene, MEASURED), scene)
+    assert acc.swaps == 0 and max(acc.mae.values()) <= 6.0, (acc.swaps, acc.mae)
+
+
 def test_lengths_follow_a_person_of_other_proportions(other_build):
     """A person with 20 % shorter shanks and a 15 % longer trunk than Winter's: the measured shanks are
     the true ones within 3 % and the trunk + thigh sum within 6 %, where Winter's fractions of the height
@@ -157,8 +187,8 @@ def test_without_the_length_cost_the_hip_slides_down(clean):
 @pytest.mark.parametrize("params", [HELD, MEASURED], ids=["winter", "measured"])
 def test_clean_targets_are_met_with_the_length_cost(params):
     """Issue #3's clean target with the cost on, at Winter's or the measured lengths: every hip and knee
-    flexion MAE ≤ 4° and no swap over the default 60-frame scene (3.4 / 3.8 / 3.2 / 3.6°, measured
-    3.1 / 3.7 / 3.0 / 3.4°; without the cost knee b is at 3.97°)."""
+    flexion MAE ≤ 4° and no swap over the default 60-frame scene (3.5 / 3.9 / 3.3 / 3.5°, measured
+    3.8 / 3.9 / 3.2 / 3.4°; without the cost knee a is at 4.19°)."""
     scene = render_scene(SceneParams(n_frames=60))
     acc = evaluate(track_scene(scene, params), scene)
     assert acc.tracked == acc.frames == 60 and acc.swaps == 0

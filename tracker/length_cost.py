@@ -7,6 +7,14 @@ bound the fit slid the hip down to the fork (clean rendered scenes: thighs ~5 % 
 hips 2–3 px low, knee flexion +1.6° when straight and −2.5° when bent). A stick δ px longer or shorter
 than held costs δ × a potential per px: the held length decides where the image has no say, and the
 image still overrules it where the longer or shorter stick explains it better than that.
+
+The shanks are not held (HELD_STICKS): once the thigh is, its length from the hip places a straight knee,
+and the ankle ends a stick where the image ends it (where the shank's skeleton meets the foot's, ~3 px
+above the joint on rendered scenes). Held as well, the shank's length pulled the swing leg's knee along
+its shank where the legs cross: held at the measured lengths (person_lengths, shanks 7–9 % short) it slid
+below the true knee, off the thigh, and the legs swapped for the rest of the run (seed 5 all nuisances,
+16 frames); tools/accuracy.py seeds 0–9 at Winter's lengths: 97/110 rows, 4 swaps with the shanks held,
+104 and 1 without.
 """
 
 from __future__ import annotations
@@ -16,10 +24,12 @@ from collections.abc import Callable, Iterable, Sequence
 import numpy as np
 
 from .dp import SearchArea
-from .figure import PARENT
+from .figure import N_NODES, PARENT
 from .stick_energy import pair_lengths
 
 StickCost = Callable[[np.ndarray], np.ndarray]
+SHANKS = (9, 10)  # far nodes (the ankles) of the sticks left free
+HELD_STICKS = tuple(k for k in range(1, N_NODES) if k not in SHANKS)  # the sticks charged, by far node
 
 
 def length_cost_table(parent: SearchArea, child: SearchArea, held: float, per_px: float) -> np.ndarray:

@@ -6,13 +6,17 @@ Each confident fit of the calibration stretch is re-fitted where it lies (every 
 head within a few px) with the lengths free to ±MEASURE_TOLERANCE and no length cost. From the re-fits:
 * shanks: knee to ankle where the knee is bent, a corner the image shows (a straight knee may lie
   anywhere on the leg's line);
-* trunk and thighs: their sum, neck base → hip → knee. The skeleton forks at the crotch, below the hip,
-  and the fit's hip slides down along the trunk, lengthening the trunk by what it takes from the thigh:
-  the sum stays, the split is unseen, so it is Winter's;
-* neck and arms: Winter's fractions × height (the neck base sits on a straight line too, arms hide).
-Rendered scenes: trunk and thighs within 1 % of the truth, shanks 7 % short (the fits' ankles sit where
-the shank's skeleton meets the foot's, above the joint). The dog-walker clip: trunk + thigh 10 % short
-of the annotation, shanks 44 % long (the fitted knees sit ~3.5 px above the annotated ones).
+* neck, trunk and thighs: their sum, head centre → neck base → hip → knee, split at Winter's ratios.
+  The skeleton forks at the crotch, below the hip, and the fit's hip slides along the trunk, lengthening
+  the trunk by what it takes from the thigh; the neck base sits on the straight line of neck and trunk
+  and slides too, trading the neck for the trunk. From the matched head the sum stays; the splits are
+  unseen. (Summed from the neck base, the chain took the neck base's slide: 3–6 % long on noisy scenes.)
+* arms: Winter's fractions × height (arms hide).
+Rendered scenes (140 34-frame rows, seeds 0–9): the chain within 1.2 % of the truth on average (at most
+3.6 %; from the neck base 2.0 %, 5.5 %), shanks 6 % short (at most 15 %: the fits' ankles sit where the
+shank's skeleton meets the foot's, above the joint; length_cost leaves the shanks free). The dog-walker
+clip: the chain 5 % short of the annotation (Winter's × the height: 2 % long), shanks 40 % long (its
+fitted knees sit ~3.5 px above the annotated ones).
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ MEASURE_TOLERANCE = 0.35  # re-fit lengths within this fraction of the held ones
 MEASURE_RADIUS = 0.03  # × height: a re-fitted node stays this near the tracked one (a frame's typical move)
 KNEE_CORNER_DEG = 20.0  # a knee bent at least this much is a corner of the silhouette's skeleton
 MIN_SAMPLES = 3  # fewer measurements than this of a length: Winter's fraction stays
-TRUNK, THIGHS, SHANKS = 5, (6, 7), (8, 9)  # stick indices (figure.STICKS order)
+NECK, TRUNK, THIGHS, SHANKS = 0, 5, (6, 7), (8, 9)  # stick indices (figure.STICKS order)
 LEGS = ((7, 9), (8, 10))  # (knee, ankle) nodes
 
 
@@ -53,11 +57,11 @@ def measured_lengths(figures: Sequence[np.ndarray], height: float, direction: in
     nodes = np.asarray(figures, dtype=float)
     sticks = figure.stick_lengths(nodes)  # (n, 10)
     knee_flex = figure.clinical_angles(figure.angles_from_nodes(nodes, direction))[:, [1, 3]]
-    chain = (sticks[:, TRUNK, None] + sticks[:, THIGHS]).ravel()
+    chain = (sticks[:, NECK, None] + sticks[:, TRUNK, None] + sticks[:, THIGHS]).ravel()
     if chain.size >= MIN_SAMPLES:
         winter = body.STICK_FRACTIONS
-        scale = float(np.median(chain)) / float(winter[TRUNK] + winter[THIGHS[0]]) / height
-        out[[TRUNK, *THIGHS]] = winter[[TRUNK, *THIGHS]] * scale * height
+        scale = float(np.median(chain)) / float(winter[NECK] + winter[TRUNK] + winter[THIGHS[0]]) / height
+        out[[NECK, TRUNK, *THIGHS]] = winter[[NECK, TRUNK, *THIGHS]] * scale * height
     shank = sticks[:, SHANKS][knee_flex >= KNEE_CORNER_DEG]
     if shank.size >= MIN_SAMPLES:
         out[list(SHANKS)] = float(np.median(shank))

@@ -30,7 +30,7 @@ from .head import HeadTracker
 from .leg_continuity import continuity, exchange_frame, fork_frame
 from .leg_identity import ANGLE_SWAP, NODE_SWAP, swap_result_legs
 from .leg_separation import hips_going_on, leg_mean_on, refit_lost_leg, refit_shared_limb
-from .length_cost import with_length_costs
+from .length_cost import HELD_STICKS, with_length_costs
 from .limb_support import shank_potentials
 from .person_identity import PersonPrior
 from .person_lengths import measured_lengths, refit_free_lengths
@@ -46,7 +46,6 @@ STATUSES = ("ok", "low_confidence", "lost")
 SEARCH_RADIUS = np.array([0.0, 0.02, 0.035, 0.035, 0.05, 0.05, 0.025, 0.035, 0.035, 0.05, 0.05])
 LEG_ANGLES = {"a": (6, 8), "b": (7, 9)}  # α indices of each leg's thigh and shank
 LEG_NODES = {"a": (7, 9), "b": (8, 10)}
-FAR_NODES = tuple(range(1, figure.N_NODES))  # every stick, by its far node
 ARM_ANGLES = {"a": (1, 3), "b": (2, 4)}
 PRIOR_RADII = 1.0  # a node of the person is within this many search radii of its constant-velocity prediction
 
@@ -65,17 +64,20 @@ class TrackerParams:
     search_scale: float = 1.0  # multiplies SEARCH_RADIUS
     poor_fit_widening: float = 1.5  # search areas grow by this after a low-confidence frame
     length_tolerance: float = 0.1  # sticks may differ this much from the held lengths …
-    # … and, with length_cost > 0, at a cost per px of length_cost × low_energy (tracker/length_cost.py):
-    # the held lengths then place the joints the skeleton cannot (the hip above its fork, a straight
-    # knee). Off by default: on rendered scenes it removes the hips' and knees' bias (clean knee MAE
-    # 3.9–4.45° → 3.6–3.9°, with the paper's predictor), but held at Winter's proportions the
-    # dog-walker clip's legs fit worse
+    # … and, with length_cost > 0, at a cost per px of length_cost × low_energy (tracker/length_cost.py;
+    # every stick but the shanks): the held lengths then place the joints the skeleton cannot (the hip
+    # above its fork, a straight knee). Over 110 rendered rows (tools/accuracy.py, seeds 0–9) 88 → 104
+    # rows meeting the targets, 2 → 1 swaps, mean MAE 3.98 → 3.82° (the clean rows' hip-fork bias
+    # gone); the dog-walker clip from 9 starts: knees 5.3 → 4.9 px, ankles 6.1 → 5.0 px. Off by default:
+    # tracked from its first frame the clip's legs exchange identity at its first crossing (knees 4.1 →
+    # 6.0 px, ankles 5.0 → 6.5 px; test_real_clip's test_each_leg_keeps_its_identity fails)
     length_cost: float = 0.0
     calibration_s: float = 1.0  # the person's height is the tallest silhouette over this first stretch
     # … and, when on, the held stick lengths are then measured on that stretch's confident fits
     # (tracker/person_lengths.py) instead of Winter's fractions × the height. Off by default: with the
-    # length cost the best on rendered scenes (README), but on the dog-walker clip the measured trunk +
-    # thigh came out 10 % short of the annotation (Winter's 3 % long) and the knees fit worse
+    # length cost rendered as good (103 rows, 2 swaps, 3.79°), but on the dog-walker clip the measured
+    # head → knee chain came out 5 % short of the annotation (Winter's 2 % long) and the knees fit worse
+    # (5.9 px from 9 starts, 4.9 at Winter's)
     person_lengths: bool = False
     spacing: float = 1.5  # px between energy samples along a stick
     prior_weight: float = 0.02  # cost at the search-area edge of leaving the prediction, × mean stick length
@@ -390,14 +392,15 @@ class FigureTracker:
                       "stick_costs": shank_orientation_costs(self.lengths) if on else None}
 
     def _costs(self, areas: list[SearchArea]) -> dict:
-        """self.guard with every stick's length cost added to its stick costs: per px off the held length,
-        length_cost × the mean potential of a barely confident fit (low_energy), so a stick's length changes
-        only where the image fits it better than that (Gaussian field only: the squared one has no such
-        scale). Not in the joint re-fit of the legs (_fit_legs): where both legs lie on one limb, a knee
-        must be free to move along it, away from the other; held to its length it is pushed sideways
-        instead, and the thighs never come close enough to be seen crossing."""
+        """self.guard with the held sticks' length cost (length_cost.HELD_STICKS: all but the shanks) added
+        to their stick costs: per px off the held length, length_cost × the mean potential of a barely
+        confident fit (low_energy), so a stick's length changes only where the image fits it better than
+        that (Gaussian field only: the squared one has no such scale). Not in the joint re-fit of the legs
+        (_fit_legs): where both legs lie on one limb, a knee must be free to move along it, away from the
+        other; held to its length it is pushed sideways instead, and the thighs never come close enough
+        to be seen crossing."""
         per_px = self.params.length_cost * self.params.low_energy if self.params.field == "gaussian" else 0.0
-        return {**self.guard, "stick_costs": with_length_costs(areas, self.lengths, per_px, FAR_NODES,
+        return {**self.guard, "stick_costs": with_length_costs(areas, self.lengths, per_px, HELD_STICKS,
                                                                self.guard["stick_costs"])}
 
     def _plausible(self, unary: list, areas: list[SearchArea], predicted: np.ndarray) -> list:
