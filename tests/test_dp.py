@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tracker import stick_energy as stick_energy_module
 from tracker.dp import (
     Constraints,
     SearchArea,
@@ -26,7 +27,7 @@ from tracker.figure import (
     wrap_deg,
 )
 from tracker.gait_plausibility import ShankCost
-from tracker.stick_energy import bilinear, pair_energy_table, pair_rtol, stick_energy
+from tracker.stick_energy import bilinear, pair_energy_table, pair_rtol, stick_energies, stick_energy
 
 FREE = np.tile([-180.0, 180.0], (N_STICKS, 1))
 SMALL_LENGTHS = np.array([6.0, 9, 9, 8, 8, 18, 12, 12, 12, 12])
@@ -157,6 +158,19 @@ def test_pair_table_matches_scalar_energy():
     # float32 products: within the bound pair_rtol derives (not float64's ~1e-15)
     assert np.allclose(table, ref, rtol=pair_rtol(23), atol=0)
     assert pair_rtol(23) < 4e-6
+
+
+@pytest.mark.parametrize("block", [16384, 50])
+def test_stick_energies_are_stick_energy_bit_for_bit(block, monkeypatch):
+    """Many sticks at once (in blocks of samples), inside and beyond the image, with and without nominal
+    lengths: the very floats of the scalar definition."""
+    monkeypatch.setattr(stick_energy_module, "_BLOCK_SAMPLES", block)
+    rng = np.random.default_rng(5)
+    potential = rng.random((30, 35)).astype(np.float32)
+    p, q = rng.uniform(-5, 40, (60, 2)), rng.uniform(-5, 40, (60, 2))
+    for n, nominal in ((2, None), (9, 7.3), (23, None)):
+        want = [stick_energy(potential, a, b, n, 0.9, nominal) for a, b in zip(p, q, strict=True)]
+        assert np.array_equal(stick_energies(potential, p, q, n, 0.9, nominal), want)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -436,3 +450,30 @@ def test_solve_subtrees_needs_single_points_above():
         solve_subtrees(potential, wide, cons, 6)
     with pytest.raises(ValueError, match="below root"):
         solve_subtrees(potential, areas, cons, 6, unary=[np.zeros((1, 1))] + [None] * 10)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_sparse_equals_pairwise(seed):
+    """method "sparse" (the definition on the pairs a figure can use only) finds pairwise's figure, energy
+    and stick energies: with every node searched, and in a wider search of the legs below a fixed hip
+    (where it leaves out the knees the thigh cannot reach and the ankles the knee angle forbids)."""
+    potential, every, _ = small_instance(seed)
+    every_cons = Constraints(np.stack([0.8 * SMALL_LENGTHS, 1.2 * SMALL_LENGTHS], axis=1),
+                             np.stack([SMALL_ALPHA - 15, SMALL_ALPHA + 15], axis=1))
+    _, legs, legs_cons, _ = _legs_instance(seed, "fit")
+    wide = legs[:7] + [SearchArea((a.origin[0] - 3.0, a.origin[1] - 3.0), 1.0, (7, 7)) for a in legs[7:]]
+    field = {k: np.minimum(1.0, potential + 0.3).astype(np.float32) for k in (9, 10)}  # the shanks' own
+    searched, pruned = 0, False
+    for areas, cons, fields in ((every, every_cons, None), (wide, legs_cons, None), (wide, legs_cons, field)):
+        ref = solve(potential, areas, cons, method="pairwise", stick_potentials=fields)
+        got = solve(potential, areas, cons, method="sparse", stick_potentials=fields)
+        assert got.energy == ref.energy
+        if not np.isfinite(ref.energy):
+            continue
+        searched += 1
+        assert np.array_equal(got.nodes, ref.nodes) and np.array_equal(got.index, ref.index)
+        assert np.array_equal(got.stick_energy, ref.stick_energy)
+        for a, b in zip(got.tables, ref.tables, strict=True):  # minima over the pairs it kept: never lower
+            assert np.all(a >= b)
+            pruned |= bool(np.any(a > b)) and areas is wide
+    assert searched >= 2 and pruned

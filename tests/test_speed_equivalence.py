@@ -345,3 +345,29 @@ def test_bilinear_one_gather_equals_per_corner_reads(where):
             x, y = rng.uniform(-20, 70, shape), rng.uniform(-20, 60, shape)
         got, want = bilinear(potential, x, y, 0.75), _bilinear_per_corner(potential, x, y, 0.75)
         assert got.shape == want.shape and np.array_equal(_bits(got), _bits(want))
+
+
+def test_leg_band_shortcuts_answer_as_sampling_and_drawing():
+    """may_lie_on_leg's shortcut (a point farther from the sticks than any band radius their box allows
+    is not in the band) answers as sampling the sticks does, for points near the leg and far from it;
+    share_one_limb given the bands already drawn answers as drawing them."""
+    from test_lost_leg import setup
+
+    from tracker.leg_separation import HIP_CLEAR, leg_band, leg_samples, may_lie_on_leg, share_one_limb
+    scene = render_scene(SceneParams(n_frames=12))
+    front, true, cons, lost = setup(scene, 10)
+    clear = HIP_CLEAR * float(cons.nominal[6])
+    rng = np.random.default_rng(0)
+    near = far = 0
+    for nodes in (np.round(true), lost):
+        for leg in "ab":
+            for point in np.concatenate([nodes[7:] + rng.normal(0, 12, (4, 2)),
+                                         rng.uniform([0, 0], front.distance.shape[::-1], (40, 2))]):
+                sampled = any(np.any(np.linalg.norm(pts - point, axis=1) <= r + 2.0)
+                              for pts, r in leg_samples(nodes, leg, front.distance, clear))
+                assert may_lie_on_leg(point, nodes, leg, front.distance, clear) == sampled
+                near, far = near + sampled, far + (not sampled)
+        bands = {s: leg_band(nodes, s, front.distance, clear) for s in "ab"}
+        assert share_one_limb(front.potential, nodes, cons, front.distance, 0.3, bands) == \
+            share_one_limb(front.potential, nodes, cons, front.distance, 0.3)
+    assert near >= 5 and far >= 40

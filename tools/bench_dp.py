@@ -1,4 +1,5 @@
-"""Time the DP (pairwise reference vs fast) on one core on the default walking-figure case.
+"""Time the DP (pairwise reference vs fast) on one core on the default walking-figure case, and fast vs
+sparse on a wide search of one leg below the figure's fixed hip (the lost-leg search).
 
 Usage: python tools/bench_dp.py [--repeat N]
 """
@@ -22,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tracker.dp import Constraints, SearchArea, solve  # noqa: E402
 from tracker.figure import N_NODES, PARENT, nodes_from_angles  # noqa: E402
+from tracker.leg_separation import reach_areas, reach_step  # noqa: E402
 from tracker.stick_energy import pair_rtol  # noqa: E402
 
 LENGTHS = np.array([17.0, 28, 28, 22, 22, 44, 37, 37, 37, 37])
@@ -46,6 +48,16 @@ def default_case(shape=(256, 240)):
     areas = [SearchArea.around(c, 1 if i == 0 else 4) for i, c in enumerate(nodes)]
     constraints = Constraints(np.stack([0.85 * LENGTHS, 1.15 * LENGTHS], axis=1), ANGLES)
     return potential.astype(np.float32), areas, constraints
+
+
+def wide_leg_areas(potential: np.ndarray, areas: list[SearchArea], constraints: Constraints,
+                   height: float = 150.0) -> tuple[list[SearchArea], float]:
+    """The case's figure held at its best fit, leg b's knee and ankle searched anywhere in reach of the hip
+    instead (leg_separation.reach_areas, on its grid of reach_step px)."""
+    fit = solve(potential, areas, constraints).nodes
+    wide = [SearchArea.around(p, 0, 1.0) for p in fit]
+    wide[8], wide[10] = reach_areas(fit[6], LENGTHS, "b", height)
+    return wide, reach_step(height)
 
 
 def time_solve(potential, areas, constraints, method: str, repeat: int):
@@ -75,7 +87,15 @@ def main() -> None:
     print(f"ratio    {ref_ms / fast_ms:9.0f}x")
     gap = abs(ref.energy - fast.energy)
     print(f"agree    {same} (|Δenergy| = {gap:.2e}, float32 bound {rtol * abs(ref.energy):.2e})")
-    if not same:
+    wide, step = wide_leg_areas(potential, areas, constraints)
+    fast_w, fast_w_ms = time_solve(potential, wide, constraints, "fast", max(1, args.repeat // 5))
+    sparse_w, sparse_w_ms = time_solve(potential, wide, constraints, "sparse", max(1, args.repeat // 5))
+    same_w = np.array_equal(fast_w.nodes, sparse_w.nodes) and \
+        abs(fast_w.energy - sparse_w.energy) <= rtol * abs(sparse_w.energy)
+    print(f"wide leg search (knee {wide[8].shape}, ankle {wide[10].shape} at {step:.0f} px): fast "
+          f"{fast_w_ms:.1f} ms, sparse {sparse_w_ms:.1f} ms, ratio {fast_w_ms / sparse_w_ms:.1f}x, "
+          f"same figure: {same_w}")
+    if not (same and same_w):
         raise SystemExit(1)
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from tracker import stick_energy as stick_energy_module
 from tracker.figure import N_NODES, N_STICKS, PARENT, PARENT_STICK, wrap_deg
-from tracker.stick_energy import pair_energy_table, stick_energy
+from tracker.stick_energy import pair_energy_table, stick_energies, stick_energy
 
 __all__ = ["Constraints", "DPResult", "SearchArea", "clear_caches", "descendants", "solve", "solve_subtrees",
            "stick_energy"]
@@ -459,6 +459,32 @@ def _stick_tables(
     return table, theta
 
 
+def _sparse_stick_tables(
+    field: np.ndarray, a: SearchArea, b: SearchArea, spec: tuple, rows: np.ndarray | None,
+    host: tuple | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_stick_tables` of method "sparse": the definition (stick_energies, pairwise's floats) on the
+    pairs a figure can use, inf elsewhere: length in range, a's candidate reached (rows: a bool each, None
+    for all) and, given host = (θ of the host stick per candidate of a, from its one near candidate, and
+    the angle's range), the angle in range (the DP's own test, _angle_ok)."""
+    n, outside, h, lo, hi, direction = spec
+    length, theta = (_pair_geometry if a.size * b.size > _GEOMETRY_MAX_PAIRS else _stick_geometry)(
+        a, b, direction)
+    ok = (length >= lo) & (length <= hi)
+    if rows is not None:
+        ok &= rows[:, None]
+    i, j = np.nonzero(ok)
+    if host is not None:
+        theta_from, (angle_lo, angle_hi) = host
+        keep = _angle_ok(theta[i, j], theta_from[i], angle_lo, angle_hi)
+        i, j = i[keep], j[keep]
+    table = np.full(ok.shape, np.inf)
+    table[i, j] = stick_energies(field, a.points()[i], b.points()[j], n, outside, h)
+    table.setflags(write=False)
+    theta.setflags(write=False)
+    return table, theta
+
+
 _OUT_OF_RANGE: OrderedDict = OrderedDict()  # (id(read-only length table), lo, hi) → (table, mask)
 _OUT_OF_RANGE_ENTRIES = 1024  # (a mask is at most _GEOMETRY_MAX_PAIRS bytes)
 
@@ -612,7 +638,7 @@ def _validate(potential: np.ndarray, areas: Sequence[SearchArea], method: str) -
         raise ValueError("potential must be a 2D array")
     if len(areas) != N_NODES:
         raise ValueError(f"need {N_NODES} search areas, got {len(areas)}")
-    if method not in ("fast", "pairwise"):
+    if method not in ("fast", "pairwise", "sparse"):
         raise ValueError(f"unknown method {method!r}")
     return potential
 
@@ -632,6 +658,8 @@ def _energy_tables(
     samples = constraints.samples()
     energy: list = [None] * N_NODES
     theta: list = [None] * N_NODES
+    reach: list = [None] * N_NODES  # "sparse": per node, the candidates some figure reaches (None: all)
+    bounds = np.asarray(constraints.angles, dtype=np.float64).tolist()
     direction = constraints.direction
     for k in sticks:
         field = potential if stick_potentials is None else stick_potentials.get(k, potential)
@@ -640,6 +668,14 @@ def _energy_tables(
         # share a stick's energy table where their areas coincide, each with its own θ.
         key = (id(field), a, b, samples[k - 1], outside, nominal[k - 1], float(lengths[k - 1, 0]),
                float(lengths[k - 1, 1]), method)
+        if method == "sparse":  # (its tables depend on the areas above: not cached)
+            host = _HOST.get(k)
+            single = host == PARENT[k] and theta[host] is not None and theta[host].shape[0] == 1
+            energy[k], theta[k] = _sparse_stick_tables(
+                field, a, b, (*key[3:-1], direction), reach[PARENT[k]],
+                (theta[host][0], bounds[k - 1]) if single and not _is_free(*bounds[k - 1]) else None)
+            reach[k] = np.isfinite(energy[k]).any(axis=0)
+            continue
         hit = None if stick_cache is None else stick_cache.get(key)
         if hit is not None and hit[0] is field:
             energy[k] = hit[1]
@@ -688,6 +724,10 @@ def solve(
 
     method "fast": vectorised pair-energy tables and range-minimum angle windows; "pairwise": the
     reference, one scalar stick_energy call per pair and dense angle windows. Both give the same figure.
+    "sparse": pairwise's energies (the definition, float64) on the pairs a figure can use only (length in
+    range from a reachable candidate; the angle in range where the host stick has one near candidate) and
+    fast's windows: for wide searches, where few pairs can be. Its figure is pairwise's; its cost tables,
+    minima over the pairs kept, are never below pairwise's.
     unary: optional per-node costs over each area (shape area.shape), added to the total energy — the
     tracker's prior that a node stays near its prediction; tree-structured, so the DP stays exact.
     The reported stick_energy excludes them. stick_potentials: a field of its own for the stick ending at
@@ -702,7 +742,7 @@ def solve(
     potential = _validate(potential, areas, method)
     energy, theta, image_energy = _energy_tables(potential, areas, constraints, method, range(1, N_NODES),
                                                  unary, stick_potentials, stick_cache, stick_costs)
-    wmin = _window_min_of_tables if method == "fast" else window_min_dense
+    wmin = window_min_dense if method == "pairwise" else _window_min_of_tables
     result = _run_dp(energy, theta, areas, constraints, wmin)
     if (unary is not None or stick_costs) and np.isfinite(result.energy):
         pos = result.index
@@ -757,7 +797,7 @@ def solve_subtrees(
     for k in fixed[2:]:
         lo, hi = bounds[k - 1]
         feasible &= _is_free(lo, hi) or bool(_angle_ok(theta[k], theta[_HOST[k]], lo, hi)[0, 0])
-    wmin = _window_min_of_tables if method == "fast" else window_min_dense
+    wmin = window_min_dense if method == "pairwise" else _window_min_of_tables
     g: list = [None] * N_NODES
     msg: list = [None] * N_NODES
     own: list = [None] * N_NODES

@@ -57,9 +57,25 @@ def leg_band(nodes: np.ndarray, leg: str, distance: np.ndarray, hip_clear: float
 def may_lie_on_leg(point: np.ndarray, nodes: np.ndarray, leg: str, distance: np.ndarray,
                    hip_clear: float) -> bool:
     """Whether a point can lie in `leg_band` of a leg, without drawing it: within the band's radius (and
-    2 px of rounding) of a point of the leg's sticks. False means it does not."""
+    2 px of rounding) of a point of the leg's sticks. False means it does not. A point farther from the
+    sticks than any radius their box allows is not, without sampling them (most are)."""
+    path = nodes[[6, *LEGS[leg]]]
+    h, w = distance.shape
+    lo = np.clip(np.floor(path.min(axis=0)).astype(int), 0, [w - 1, h - 1])  # the samples' pixels …
+    hi = np.clip(np.ceil(path.max(axis=0)).astype(int), 0, [w - 1, h - 1])  # … lie in this box
+    reach = np.ceil(float(distance[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1].max())) + 1 + 2.0
+    if min(segment_distance(point, p, q) for p, q in zip(path[:-1], path[1:], strict=True)) > reach + 1e-6:
+        return False
     return any(np.any(np.linalg.norm(pts - point, axis=1) <= r + 2.0)
                for pts, r in leg_samples(nodes, leg, distance, hip_clear))
+
+
+def segment_distance(point: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
+    """Distance from a point to the segment p → q."""
+    d = q - p
+    dd = float(d @ d)
+    t = 0.0 if dd == 0 else min(1.0, max(0.0, float((point - p) @ d) / dd))
+    return float(np.hypot(*(point - (p + t * d))))
 
 
 def leg_mean_on(field: np.ndarray, nodes: np.ndarray, leg: str, cons: Constraints, outside: float) -> float:
@@ -83,14 +99,15 @@ def refit_other_leg(potential: np.ndarray, fit: DPResult, fixed: str, knee_area:
                     step: int) -> DPResult | None:
     """The fit with every node but the other leg's knee and ankle held, that leg searched in the given
     areas (then at 1 px around its answer) on the potential with `band` (what the held leg explains)
-    raised to the maximum: the other leg must lie on something the held one does not explain."""
+    raised to the maximum: the other leg must lie on something the held one does not explain. The wide
+    search on the DP's "sparse" tables: of its pairs, the few a leg below the held hip can use."""
     other = "b" if fixed == "a" else "a"
     knee, ankle = LEGS[other]
     masked = np.where(band, np.float32(potential.max()), potential).astype(potential.dtype)
     fields = {knee: masked, ankle: masked}
     areas = [SearchArea.around(p, 0, 1.0) for p in fit.nodes]
     areas[knee], areas[ankle] = knee_area, ankle_area
-    res = solve(potential, areas, cons, stick_potentials=fields)
+    res = solve(potential, areas, cons, stick_potentials=fields, method="sparse")
     if not np.isfinite(res.energy):
         return None
     if step > 1:
@@ -102,13 +119,15 @@ def refit_other_leg(potential: np.ndarray, fit: DPResult, fixed: str, knee_area:
 
 
 def share_one_limb(potential: np.ndarray, nodes: np.ndarray, cons: Constraints, distance: np.ndarray,
-                   low_energy: float) -> bool:
-    """Whether a figure's two legs lie on one limb: with either leg's limb taken away (`leg_band`), the
-    other leg's mean potential is above low_energy (no confident fit of its own)."""
+                   low_energy: float, bands: dict[str, np.ndarray] | None = None) -> bool:
+    """Whether a figure's two legs lie on one limb: with either leg's limb taken away (`leg_band`; bands:
+    each leg's, if already drawn), the other leg's mean potential is above low_energy (no confident fit
+    of its own)."""
     clear = HIP_CLEAR * float(np.asarray(cons.nominal, dtype=float)[6])
     outside = float(potential.max())
     for held, other in (("a", "b"), ("b", "a")):
-        masked = np.where(leg_band(nodes, held, distance, clear), np.float32(outside), potential)
+        band = leg_band(nodes, held, distance, clear) if bands is None else bands[held]
+        masked = np.where(band, np.float32(outside), potential)
         if leg_mean_on(masked, nodes, other, cons, outside) <= low_energy:
             return False
     return True
@@ -197,7 +216,7 @@ def refit_shared_limb(potential: np.ndarray, nodes: np.ndarray, cons: Constraint
         x, y = np.clip(np.rint(nodes[LEGS[other][1]]).astype(int), 0, np.array(band.shape[::-1]) - 1)
         if not band[y, x]:
             return None
-    if not share_one_limb(potential, nodes, cons, distance, low_energy):
+    if not share_one_limb(potential, nodes, cons, distance, low_energy, bands):
         return None
     below = (np.arange(distance.shape[0]) > nodes[6, 1] + clear)[:, None] & (distance > 0)
     if max(int(np.sum(below & ~band)) for band in bands.values()) < SECOND_LIMB_AREA * height ** 2:

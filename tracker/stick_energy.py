@@ -75,6 +75,28 @@ def stick_energy(potential: np.ndarray, p, q, n: int, outside: float, nominal: f
     return float(length / n * np.sum(bilinear(potential, x, y, outside)))
 
 
+def stick_energies(potential: np.ndarray, p: np.ndarray, q: np.ndarray, n: int, outside: float,
+                   nominal: float | None = None) -> np.ndarray:
+    """:func:`stick_energy` of every stick p[i] → q[i] ((P, 2) each) at once, bit for bit: the same float64
+    operations per sample, each stick's n samples summed as one row (in blocks that stay in cache)."""
+    p = np.asarray(p, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    d = q - p
+    t = sample_fractions(n)
+    length = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) if nominal is None else np.full(len(p), nominal)
+    out = np.empty(len(p))
+    block = max(1, _BLOCK_SAMPLES // n)
+    for i in range(0, len(p), block):
+        s = slice(i, i + block)
+        x = p[s, :1] + t * d[s, :1]
+        y = p[s, 1:] + t * d[s, 1:]
+        out[s] = length[s] / n * np.sum(bilinear(potential, x, y, outside), axis=1)
+    return out
+
+
+_BLOCK_SAMPLES = 16384  # samples per block of stick_energies (its float64 temporaries: ~128 kB each)
+
+
 def _axis_weights(a: np.ndarray, b: np.ndarray, t: np.ndarray):
     """Per sample s and grid-coordinate pair (i, k): window start, floor offset in it, fraction, window size.
 
