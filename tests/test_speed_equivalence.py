@@ -21,8 +21,8 @@ def _clear_caches() -> None:
     dp.clear_caches()
     assert not (dp._GEOMETRY or dp._PAIR_INDEX or dp._SORTED or dp._OUT_OF_RANGE or stick_energy._LERP
                 or stick_energy._LERP_BIG)
-    assert stick_energy._lerp_held == stick_energy._lerp_big_held == stick_energy._window_held == 0
-    assert dp._geometry_held == 0
+    assert stick_energy._LERP.held == stick_energy._LERP_BIG.held == stick_energy._WINDOW.held == 0
+    assert dp._GEOMETRY.held == 0
 
 
 def _angles(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
@@ -74,7 +74,7 @@ def test_lerp_cache_gives_the_same_table():
     wide = rng.random((100, 200)).astype(np.float32)
     a, b = SearchArea((20.0, 10.0), 4.0, (3, 20)), SearchArea((4.0, 60.0), 4.0, (3, 40))
     cold = pair_energy_table(wide, a.xs(), a.ys(), b.xs(), b.ys(), 40, 1.0, 50.0)
-    assert len(stick_energy._LERP_BIG) == 1 and stick_energy._lerp_big_held > stick_energy._LERP_MAX_ELEMENTS
+    assert len(stick_energy._LERP_BIG) == 1 and stick_energy._LERP_BIG.held > stick_energy._LERP_MAX_ELEMENTS
     assert np.array_equal(cold, pair_energy_table(wide, a.xs(), a.ys(), b.xs(), b.ys(), 40, 1.0, 50.0))
 
 
@@ -127,14 +127,14 @@ def test_geometry_cache_stays_within_its_budget(monkeypatch):
     potential, areas, cons, _ = _problem((0.0, 0.0))
     _clear_caches()
     solve(potential, areas, cons)
-    full = dp._geometry_held
+    full = dp._GEOMETRY.held
     assert full == sum(v[0].size for v in dp._GEOMETRY.values()) > 0
-    monkeypatch.setattr(dp, "_GEOMETRY_BUDGET", full // 2)
+    monkeypatch.setattr(dp._GEOMETRY, "budget", full // 2)
     solve(*_problem((7.0, 3.0))[:3])  # the same relative placements elsewhere: all hits, nothing added
-    assert dp._geometry_held == full
+    assert dp._GEOMETRY.held == full
     moved = [SearchArea((a.origin[0] + i, a.origin[1]), a.step, a.shape) for i, a in enumerate(areas)]
     solve(potential, moved, cons)  # new relative placements: the budget evicts
-    assert dp._geometry_held == sum(v[0].size for v in dp._GEOMETRY.values()) <= full // 2
+    assert dp._GEOMETRY.held == sum(v[0].size for v in dp._GEOMETRY.values()) <= full // 2
 
 
 def test_non_integer_grids_are_not_shared():

@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import functools
 import math
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from tracker import stick_energy as stick_energy_module
+from tracker.bounded_cache import BoundedCache
 from tracker.figure import N_NODES, N_STICKS, PARENT, PARENT_STICK, wrap_deg
 from tracker.stick_energy import pair_energy_table, stick_energies, stick_energy
 
@@ -253,8 +253,7 @@ def _row_offsets(n_rows: int, width: int) -> tuple[np.ndarray, np.ndarray, np.nd
     return row_off, base, _read_only(base + (width - 1))
 
 
-_SORTED: OrderedDict = OrderedDict()  # id(read-only θ table) → (θ, order, keys), least recent first
-_SORTED_ENTRIES = 512
+_SORTED = BoundedCache(512)  # id(read-only θ table) → (θ, order, keys)
 
 
 def _sorted_angles(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -277,9 +276,7 @@ def _sorted_angles(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     flat = order + (np.arange(n_rows) * m)[:, None]
     gather = np.concatenate([flat, flat], axis=1).ravel()
     if cacheable:
-        _SORTED[id(theta)] = (theta, gather, keys)
-        if len(_SORTED) > _SORTED_ENTRIES:
-            _SORTED.popitem(last=False)
+        _SORTED.put(id(theta), (theta, gather, keys))
     return gather, keys
 
 
@@ -485,8 +482,8 @@ def _sparse_stick_tables(
     return table, theta
 
 
-_OUT_OF_RANGE: OrderedDict = OrderedDict()  # (id(read-only length table), lo, hi) → (table, mask)
-_OUT_OF_RANGE_ENTRIES = 1024  # (a mask is at most _GEOMETRY_MAX_PAIRS bytes)
+# (id(read-only length table), lo, hi) → (table, mask); a mask is at most _GEOMETRY_MAX_PAIRS bytes
+_OUT_OF_RANGE = BoundedCache(1024)
 
 
 def _out_of_range(length: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -499,9 +496,7 @@ def _out_of_range(length: np.ndarray, lo: float, hi: float) -> np.ndarray:
         return hit[1]
     out = _read_only((length < lo) | (length > hi))
     if not length.flags.writeable:
-        _OUT_OF_RANGE[key] = (length, out)
-        if len(_OUT_OF_RANGE) > _OUT_OF_RANGE_ENTRIES:
-            _OUT_OF_RANGE.popitem(last=False)
+        _OUT_OF_RANGE.put(key, (length, out))
     return out
 
 
@@ -513,11 +508,10 @@ def _stick_theta(a: SearchArea, b: SearchArea, direction: int) -> np.ndarray:
     return _stick_geometry(a, b, direction)[1]
 
 
-_GEOMETRY: OrderedDict = OrderedDict()  # (relative geometry, direction) → (length, θ), oldest use first
-# Pairs kept in all (length and θ, 16 bytes a pair: 64 MB), least recently used dropped first: a run's
-# distinct relative placements recur (the bundled scene's ~1000 hold ~1.2 M pairs); fewer kept misses.
-_GEOMETRY_BUDGET = 1 << 22
-_geometry_held = 0
+# (relative geometry, direction) → (length, θ). Pairs kept in all (length and θ, 16 bytes a pair: 64 MB):
+# a run's distinct relative placements recur (the bundled scene's ~1000 hold ~1.2 M pairs); fewer kept
+# misses.
+_GEOMETRY = BoundedCache(1 << 22, lambda entry: entry[0].size)
 _GEOMETRY_MAX_PAIRS = 20000  # larger tables are rare and cost more to keep than to recompute
 
 
@@ -569,8 +563,7 @@ def _offset_geometry(
     return length, theta, flat
 
 
-_PAIR_INDEX: OrderedDict = OrderedDict()  # (shapes, offset indices) → (|A(a)|, |A(b)|) indices, oldest first
-_PAIR_INDEX_ENTRIES = 64
+_PAIR_INDEX = BoundedCache(64)  # (shapes, offset indices) → (|A(a)|, |A(b)|) indices
 
 
 def _pair_index(
@@ -592,15 +585,12 @@ def _pair_index(
         ix = np.arange(cv)[None, :] - np.arange(cu)[:, None] + (cu - 1)
     flat = (iy.reshape(ru, 1, rv, 1) * n_x + ix.reshape(1, cu, 1, cv)).reshape(a.size, b.size)
     flat.setflags(write=False)
-    _PAIR_INDEX[key] = flat
-    if len(_PAIR_INDEX) > _PAIR_INDEX_ENTRIES:
-        _PAIR_INDEX.popitem(last=False)
+    _PAIR_INDEX.put(key, flat)
     return flat
 
 
 def _stick_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.ndarray, np.ndarray]:
     """(|A(a)|, |A(b)|) read-only stick lengths |q − p| and orientations θ (figure.orientation), cached."""
-    global _geometry_held
     key = _geometry_key(a, b, direction)
     hit = None if key is None else _GEOMETRY.get(key)
     if hit is not None:
@@ -610,10 +600,7 @@ def _stick_geometry(a: SearchArea, b: SearchArea, direction: int) -> tuple[np.nd
     length.setflags(write=False)
     theta.setflags(write=False)
     if key is not None:
-        _GEOMETRY[key] = (length, theta)
-        _geometry_held += length.size
-        while _geometry_held > _GEOMETRY_BUDGET:
-            _geometry_held -= _GEOMETRY.popitem(last=False)[1][0].size
+        _GEOMETRY.put(key, (length, theta))
     return length, theta
 
 
@@ -623,9 +610,7 @@ def clear_caches() -> None:
 
     They only ever return what a recomputation would, so clearing them changes no result.
     """
-    global _geometry_held
     _GEOMETRY.clear()
-    _geometry_held = 0
     _PAIR_INDEX.clear()
     _SORTED.clear()
     _OUT_OF_RANGE.clear()

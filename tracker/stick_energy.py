@@ -12,9 +12,10 @@ is exact for the tables it is given.
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 
 import numpy as np
+
+from .bounded_cache import BoundedCache
 
 TABLE_DTYPE = np.float32  # products of pair_energy_table; the potential is float32 already
 _U32 = 2.0**-24  # unit roundoff of float32
@@ -122,18 +123,18 @@ def _lerp_matrix(offset: np.ndarray, frac: np.ndarray, size: int) -> np.ndarray:
     return w.reshape(s, size, k)
 
 
-_LERP: OrderedDict = OrderedDict()  # (axis a, axis b, n) bytes → (starts, lerp matrix, size), oldest first
-# Matrix elements kept in all (128 MB of float32), least recently used dropped first: the relative axes
-# of a run recur (the bundled scene's ~600 take ~70 MB; a quarter of this budget missed one lookup in six
-# on a second pass, the legs' large ones one in four).
-_LERP_BUDGET = 1 << 25
+def _lerp_elements(entry: tuple) -> int:
+    return entry[3].size
+
+
+# (axis a, axis b, n) bytes → (starts, …, lerp matrix, size). Matrix elements kept in all (128 MB of
+# float32): the relative axes of a run recur (the bundled scene's ~600 take ~70 MB; a quarter of this
+# budget missed one lookup in six on a second pass, the legs' large ones one in four).
+_LERP = BoundedCache(1 << 25, _lerp_elements)
 _LERP_MAX_ELEMENTS = 1 << 17  # bigger ones hardly recur and would flush the rest …
-_lerp_held = 0
 # … but a wide search's few do (a lost leg searched again from the hip: two sticks' axes at one step, a
 # few placements; ~16 MB each, zero-filled anew on every call): a small cache of their own
-_LERP_BIG: OrderedDict = OrderedDict()
-_LERP_BIG_BUDGET = 1 << 24  # elements (64 MB of float32)
-_lerp_big_held = 0
+_LERP_BIG = BoundedCache(1 << 24, _lerp_elements)  # elements (64 MB of float32)
 
 
 def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarray, np.ndarray, int]:
@@ -145,7 +146,6 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarr
     whole-number grids, else to float64 rounding), whose offsets recur from frame to frame, and cached
     by those relative axes' exact bytes. They are read-only: every caller shares them.
     """
-    global _lerp_held, _lerp_big_held
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     shift = math.floor(a[0]) if a.size else 0
@@ -166,25 +166,17 @@ def _axis_lerp(a: np.ndarray, b: np.ndarray, n: int) -> tuple[int, int, np.ndarr
     weights.setflags(write=False)
     out = (lo, hi, rel, weights, size)
     if weights.size <= _LERP_MAX_ELEMENTS:
-        _LERP[key] = out
-        _lerp_held += weights.size
-        while _lerp_held > _LERP_BUDGET:
-            _lerp_held -= _LERP.popitem(last=False)[1][3].size
-    elif weights.size <= _LERP_BIG_BUDGET // 2:
-        _LERP_BIG[key] = out
-        _lerp_big_held += weights.size
-        while _lerp_big_held > _LERP_BIG_BUDGET:
-            _lerp_big_held -= _LERP_BIG.popitem(last=False)[1][3].size
+        _LERP.put(key, out)
+    elif weights.size <= _LERP_BIG.budget // 2:
+        _LERP_BIG.put(key, out)
     return lo + shift, hi + shift, rel, weights, size
 
 
 def clear_lerp_cache() -> None:
     """Empty the caches of per-axis bilinear weights and window indices (results do not depend on them)."""
-    global _lerp_held, _lerp_big_held, _window_held
     _LERP.clear()
     _LERP_BIG.clear()
     _WINDOW.clear()
-    _lerp_held = _lerp_big_held = _window_held = 0
 
 
 def _block(potential: np.ndarray, r0: int, c0: int, rows: int, cols: int, outside: float) -> np.ndarray:
@@ -229,11 +221,10 @@ def pair_energy_table(
     return out
 
 
-_WINDOW: OrderedDict = OrderedDict()  # (id rows, id cols, width) → (rows, cols, flat index), oldest first
-# Index elements kept in all (64 MB of int64), least recently used dropped first: one entry per pair of
-# recurring axes (the bundled scene's ~960 take ~40 MB; 256 of them missed more than they hit).
-_WINDOW_BUDGET = 1 << 23
-_window_held = 0
+# (id rows, id cols, width) → (rows, cols, flat index). Index elements kept in all (64 MB of int64): one
+# entry per pair of recurring axes (the bundled scene's ~960 take ~40 MB; 256 of them missed more than
+# they hit).
+_WINDOW = BoundedCache(1 << 23, lambda entry: entry[2].size)
 
 
 def _window_index(rows: np.ndarray, cols: np.ndarray, width: int) -> np.ndarray:
@@ -242,7 +233,6 @@ def _window_index(rows: np.ndarray, cols: np.ndarray, width: int) -> np.ndarray:
     rows, cols are the lerp cache's read-only arrays, so the index recurs with them: kept by their
     identity (the entry holds both, so the ids stay theirs).
     """
-    global _window_held
     key = (id(rows), id(cols), width)
     hit = _WINDOW.get(key)
     if hit is not None and hit[0] is rows and hit[1] is cols:
@@ -251,10 +241,7 @@ def _window_index(rows: np.ndarray, cols: np.ndarray, width: int) -> np.ndarray:
     flat = rows[:, :, None] * width + cols[:, None, :]
     if not rows.flags.writeable and not cols.flags.writeable:
         flat.setflags(write=False)
-        _WINDOW[key] = (rows, cols, flat)
-        _window_held += flat.size
-        while _window_held > _WINDOW_BUDGET:
-            _window_held -= _WINDOW.popitem(last=False)[1][2].size
+        _WINDOW.put(key, (rows, cols, flat))
     return flat
 
 
