@@ -651,13 +651,13 @@ def _energy_tables(
         a, b = areas[PARENT[k]], areas[k]
         # The energy does not depend on the walking direction (θ does): the two directions' trackers
         # share a stick's energy table where their areas coincide, each with its own θ.
-        key = (id(field), a, b, samples[k - 1], outside, nominal[k - 1], float(lengths[k - 1, 0]),
-               float(lengths[k - 1, 1]), method)
+        spec = (samples[k - 1], outside, nominal[k - 1], float(lengths[k - 1, 0]), float(lengths[k - 1, 1]))
+        key = (id(field), a, b, *spec, method)
         if method == "sparse":  # (its tables depend on the areas above: not cached)
             host = _HOST.get(k)
             single = host == PARENT[k] and theta[host] is not None and theta[host].shape[0] == 1
             energy[k], theta[k] = _sparse_stick_tables(
-                field, a, b, (*key[3:-1], direction), reach[PARENT[k]],
+                field, a, b, (*spec, direction), reach[PARENT[k]],
                 (theta[host][0], bounds[k - 1]) if single and not _is_free(*bounds[k - 1]) else None)
             reach[k] = np.isfinite(energy[k]).any(axis=0)
             continue

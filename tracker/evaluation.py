@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import scene as scene_mod
-from .figure import STICKS
+from .figure import STICKS, segment_distances
 from .leg_identity import CLINICAL_SWAP, NODE_SWAP
 from .scene import Scene
 from .tracking import FrameResult, Tracker, TrackerParams
@@ -89,9 +89,7 @@ def distance_to_sticks(points: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     """Distance of every point (n, 2) to the nearest stick of a figure."""
     best = np.full(len(points), np.inf)
     for a, b in STICKS:
-        v = nodes[b] - nodes[a]
-        t = np.clip(((points - nodes[a]) @ v) / max(float(v @ v), 1e-12), 0, 1)
-        best = np.minimum(best, np.linalg.norm(points - (nodes[a] + t[:, None] * v), axis=1))
+        best = np.minimum(best, segment_distances(points, nodes[a], nodes[b]))
     return best
 
 

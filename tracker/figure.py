@@ -73,6 +73,13 @@ def orientation(vec: np.ndarray, d: int) -> np.ndarray:
     return np.degrees(np.arctan2(d * vec[..., 0], vec[..., 1]))
 
 
+def segment_distances(points: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Distance of every point (n, 2) to the segment p → q (a stick)."""
+    v = q - p
+    t = np.clip(((points - p) @ v) / max(float(v @ v), 1e-12), 0, 1)
+    return np.linalg.norm(points - (p + t[:, None] * v), axis=1)
+
+
 def angles_from_nodes(nodes: np.ndarray, d: int) -> np.ndarray:
     """(…, 10) angles α0 … α9 in degrees from node positions (…, 11, 2)."""
     theta = orientation(stick_vectors(nodes), d)

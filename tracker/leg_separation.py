@@ -64,18 +64,12 @@ def may_lie_on_leg(point: np.ndarray, nodes: np.ndarray, leg: str, distance: np.
     lo = np.clip(np.floor(path.min(axis=0)).astype(int), 0, [w - 1, h - 1])  # the samples' pixels …
     hi = np.clip(np.ceil(path.max(axis=0)).astype(int), 0, [w - 1, h - 1])  # … lie in this box
     reach = np.ceil(float(distance[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1].max())) + 1 + 2.0
-    if min(segment_distance(point, p, q) for p, q in zip(path[:-1], path[1:], strict=True)) > reach + 1e-6:
+    at = np.asarray(point, dtype=float)[None]
+    nearest = min(figure.segment_distances(at, p, q)[0] for p, q in zip(path[:-1], path[1:], strict=True))
+    if nearest > reach + 1e-6:
         return False
     return any(np.any(np.linalg.norm(pts - point, axis=1) <= r + 2.0)
                for pts, r in leg_samples(nodes, leg, distance, hip_clear))
-
-
-def segment_distance(point: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
-    """Distance from a point to the segment p → q."""
-    d = q - p
-    dd = float(d @ d)
-    t = 0.0 if dd == 0 else min(1.0, max(0.0, float((point - p) @ d) / dd))
-    return float(np.hypot(*(point - (p + t * d))))
 
 
 def leg_mean_on(field: np.ndarray, nodes: np.ndarray, leg: str, cons: Constraints, outside: float) -> float:
