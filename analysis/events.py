@@ -190,7 +190,7 @@ def without_implausible_steps(found: list[tuple]) -> list[tuple]:
     for x, y in zip(strikes, strikes[1:], strict=False):
         if x[0] == y[0] or id(x) in drop or id(y) in drop or y[3] - x[3] >= MIN_STEP * 0.5 * (x[4] + y[4]):
             continue
-        drop.add(id(max((x, y), key=lambda e: (out_of_order(e, found), -in_rhythm(e, strikes)))))
+        drop.add(id(max((x, y), key=lambda e: (out_of_order(e, found), out_of_rhythm(e, strikes)))))
     return [e for e in found if id(e) not in drop]
 
 
@@ -200,12 +200,12 @@ def out_of_order(strike: tuple, found: list[tuple]) -> bool:
     return bool(after) and after[0][1] != "toe_off"
 
 
-def in_rhythm(strike: tuple, strikes: list[tuple]) -> float:
-    """−(how far, in periods, the heel strike's nearest same-leg strike is from one period away); −inf
-    without one."""
+def out_of_rhythm(strike: tuple, strikes: list[tuple]) -> float:
+    """How far (periods) the heel strike's nearest same-leg strike is from one period away; inf without
+    one."""
     leg, period = strike[0], strike[4]
     gaps = [abs(abs(e[3] - strike[3]) - period) for e in strikes if e[0] == leg and e is not strike]
-    return -min(gaps) / period if gaps else float("-inf")
+    return min(gaps) / period if gaps else float("inf")
 
 
 def detect(nodes: np.ndarray, frame: np.ndarray, fps: float, d: int, descent: bool = True) -> list[Event]:
